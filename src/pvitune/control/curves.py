@@ -1,0 +1,61 @@
+"""Periodic curves over gait % given by knots: value and slope continuous across 100 -> 0, no overshoot."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+TABLE_STEP_PCT = 0.1
+_TABLE_N = int(round(100.0 / TABLE_STEP_PCT))
+
+
+def curve_knot_problems(pct: list[float] | np.ndarray, value: list[float] | np.ndarray) -> dict[str, str]:
+    """Field problems of a knot list, keyed `pct`, `value`, `pct[i]` or `value[i]` (empty when usable)."""
+    p = np.asarray(pct, dtype=float).ravel()
+    v = np.asarray(value, dtype=float).ravel()
+    if p.size != v.size:
+        return {"value": f"must have as many entries as pct ({p.size}), has {v.size}"}
+    if p.size < 3:
+        return {"pct": "needs at least 3 knots"}
+    out: dict[str, str] = {}
+    for i, x in enumerate(p):
+        if not np.isfinite(x) or not 0.0 <= x < 100.0:
+            out[f"pct[{i}]"] = "must be a gait percentage in [0, 100)"
+        elif i and x <= p[i - 1]:
+            out[f"pct[{i}]"] = f"must be greater than pct[{i - 1}] ({p[i - 1]:g}); knots are in increasing order"
+    for i, x in enumerate(v):
+        if not np.isfinite(x):
+            out[f"value[{i}]"] = "must be a finite number"
+    return out
+
+
+class PeriodicCurve:
+    """A periodic PCHIP through knots (pct, value), tabulated every 0.1 % for an O(1) look-up on the device."""
+
+    def __init__(self, pct: list[float] | np.ndarray, value: list[float] | np.ndarray) -> None:
+        problems = curve_knot_problems(pct, value)
+        if problems:
+            raise ValueError("; ".join(f"{k}: {v}" for k, v in problems.items()))
+        self.pct = np.asarray(pct, dtype=float)
+        self.value = np.asarray(value, dtype=float)
+        ext_p = np.concatenate((self.pct - 100.0, self.pct, self.pct + 100.0))
+        ext_v = np.tile(self.value, 3)
+        grid = np.arange(_TABLE_N + 1) * TABLE_STEP_PCT
+        self._table: list[float] = PchipInterpolator(ext_p, ext_v)(grid).tolist()
+
+    def __call__(self, s: float) -> float:
+        x = (s % 100.0) / TABLE_STEP_PCT
+        i = int(x)
+        if i >= _TABLE_N:
+            i = _TABLE_N - 1
+        t = self._table
+        return t[i] + (x - i) * (t[i + 1] - t[i])
+
+    def evaluate(self, s: np.ndarray) -> np.ndarray:
+        x = np.mod(np.asarray(s, dtype=float), 100.0) / TABLE_STEP_PCT
+        i = np.minimum(x.astype(int), _TABLE_N - 1)
+        t = np.asarray(self._table)
+        return t[i] + (x - i) * (t[i + 1] - t[i])
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {"pct": [round(float(x), 4) for x in self.pct], "value": [round(float(x), 6) for x in self.value]}

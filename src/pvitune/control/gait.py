@@ -1,0 +1,76 @@
+"""Gait events: heel strikes from heel pressure, and the heel-strike ground truth of gait percentage."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+HEEL_THRESHOLD = 0.25
+"""Heel pressure (normalised sensor units, 0 = unloaded, 1 = full body weight) above which the heel is loaded."""
+HEEL_HYSTERESIS = 0.08
+MIN_STRIDE_S = 0.5
+
+
+@dataclass
+class HeelStrikeDetector:
+    """Rising edge of heel load with hysteresis and a refractory minimum stride time (streaming, O(1))."""
+
+    threshold: float = HEEL_THRESHOLD
+    hysteresis: float = HEEL_HYSTERESIS
+    min_stride_s: float = MIN_STRIDE_S
+    loaded: bool = False
+    last_strike_t: float = float("-inf")
+
+    def update(self, t: float, heel_pressure: float) -> bool:
+        """True on the sample where a new heel strike is detected."""
+        if self.loaded:
+            if heel_pressure < self.threshold - self.hysteresis:
+                self.loaded = False
+            return False
+        if heel_pressure > self.threshold:
+            self.loaded = True
+            if t - self.last_strike_t >= self.min_stride_s:
+                self.last_strike_t = t
+                return True
+        return False
+
+
+def strikes_from_pressure(
+    t: np.ndarray,
+    heel_pressure: np.ndarray,
+    threshold: float = HEEL_THRESHOLD,
+    hysteresis: float = HEEL_HYSTERESIS,
+    min_stride_s: float = MIN_STRIDE_S,
+) -> np.ndarray:
+    """Sample indices of heel strikes in a recording, exactly as the device's streaming detector finds them."""
+    det = HeelStrikeDetector(threshold, hysteresis, min_stride_s)
+    return np.array([i for i, (ti, p) in enumerate(zip(t.tolist(), heel_pressure.tolist())) if det.update(ti, p)],
+                    dtype=int)
+
+
+def strikes_from_flags(flags: np.ndarray) -> np.ndarray:
+    """Sample indices where a 0/1 heel-strike column rises (a one-sample pulse or a held contact flag alike)."""
+    f = np.asarray(flags) > 0.5
+    rising = np.flatnonzero(f[1:] & ~f[:-1]) + 1
+    return np.concatenate(([0], rising)) if f.size and f[0] else rising
+
+
+def ground_truth_pct(t: np.ndarray, strikes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gait % by time normalised between consecutive heel strikes, and the stride index of each sample.
+
+    Samples outside complete strides (before the first strike, from the last one on) get NaN and stride -1.
+    """
+    t = np.asarray(t, dtype=float)
+    pct = np.full(t.size, np.nan)
+    stride = np.full(t.size, -1, dtype=int)
+    for j, (a, b) in enumerate(zip(strikes[:-1], strikes[1:])):
+        pct[a:b] = 100.0 * (t[a:b] - t[a]) / (t[b] - t[a])
+        stride[a:b] = j
+    return pct, stride
+
+
+def circular_error(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
+    """Distance between gait percentages on the 100 % circle: min(|a-b|, 100-|a-b|)."""
+    d = np.abs(np.asarray(a, dtype=float) - np.asarray(b, dtype=float)) % 100.0
+    return np.minimum(d, 100.0 - d)
