@@ -56,7 +56,8 @@ def mode_problem(mode: str, cfg: ControllerConfig) -> str | None:
     return None
 
 
-def _estimator_for(phase: PhaseConfig | None) -> tuple[CpcParams, PaperEstimator | FusedEstimator | None]:
+def make_estimator(phase: PhaseConfig | None) -> tuple[CpcParams, PaperEstimator | FusedEstimator | None]:
+    """The centring constants and the gait-% estimator a phase config asks for (raw and none if uncalibrated)."""
     if phase is None:
         return RAW, None
     if phase.method == "paper":
@@ -123,7 +124,7 @@ class Controller:
             g = cfg.gait
             self._hs = HeelStrikeDetector(g.heel_threshold, g.heel_hysteresis, g.min_stride_s)
         if old is None or _phase_dict(old.phase) != _phase_dict(cfg.phase):
-            self._cpc, self._estimator = _estimator_for(cfg.phase)
+            self._cpc, self._estimator = make_estimator(cfg.phase)
         m = cfg.body_mass_kg
         imp = cfg.impedance
         self._k, self._b, self._theq = imp.stiffness, imp.damping, imp.theta_eq

@@ -73,7 +73,7 @@ def default_model(pct: np.ndarray, ankle_deg: np.ndarray, torque_nm_per_kg: np.n
     early = pct < 0.3 * s_pf
     s_flat = pct[early][int(np.argmin(ankle[early]))]  # loading-response plantarflexion: foot flat
     s_peak = pct[int(np.argmin(tau))]  # peak plantarflexor torque
-    knots = np.arange(0.0, 100.0, shape.knot_step_pct)
+    knots = np.union1d(np.arange(0.0, 100.0, shape.knot_step_pct), [s_pf])  # a knot at maximum plantarflexion
 
     k = np.interp(knots, [0.0, s_flat, s_peak, shape.k_fall_start_pct, 100.0],
                   [shape.k_heel_strike, shape.k_heel_strike, shape.k_push_off, shape.k_push_off,
@@ -84,7 +84,7 @@ def default_model(pct: np.ndarray, ankle_deg: np.ndarray, torque_nm_per_kg: np.n
     th_ref = np.interp(knots, pct, ankle)
     tau_ref = np.interp(knots, pct, tau)
     scale = THETA_MAX_DEG / abs(ankle[i_pf])
-    theq = np.where(knots < s_pf, th_ref + tau_ref / k, th_ref * scale)
+    theq = np.where(knots < s_pf, th_ref + tau_ref / k, th_ref * scale)  # knot at s_pf: exactly -15 deg
     theq = np.clip(theq, -THETA_MAX_DEG, THETA_MAX_DEG)
     return ImpedanceModel(PeriodicCurve(knots, k), PeriodicCurve(knots, b), PeriodicCurve(knots, theq))
 

@@ -110,8 +110,7 @@ def cocontraction_slopes(up: np.ndarray, ud: np.ndarray,
     m_gas = float(np.mean(up[gas] / ud[gas]))
     m_ta = float(np.mean(up[ta] / ud[ta]))
     if not m_ta < m_gas:
-        raise CalibrationError(f"m_TA ({m_ta:.3g}) must be below m_GAS ({m_gas:.3g}); the two muscles' signals "
-                               "may be swapped")
+        raise CalibrationError(f"m_TA ({m_ta:.3g}) must be below m_GAS ({m_gas:.3g})")
     return m_gas, m_ta
 
 

@@ -1,0 +1,147 @@
+"""Phase calibration from, and evaluation against, recordings; calibration files (YAML).
+
+Shared by `pvitune phase calibrate|evaluate` and anything that replays recordings. The estimators run sample by
+sample exactly as on the device (causal), so offline figures are the figures the patient gets.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .control.config import ConfigError, PhaseConfig, config_from_dict
+from .control.controller import make_estimator
+from .control.cpc import Strides, calibrate_phase
+from .control.filters import moving_average, window_samples
+from .control.gait import circular_error, ground_truth_pct, strikes_from_flags, strikes_from_pressure
+from .control.phase import phase_deg_array
+from .defaults import default_config_dict
+from .recording import Recording, RecordingError
+
+CAL_SCHEMA = "pvitune/phase-calibration/v1"
+
+
+@dataclass
+class WalkData:
+    """The columns a phase calibration needs, checked, with heel strikes found."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    thetadot: np.ndarray
+    strikes: np.ndarray
+    rate_hz: float
+
+
+def walk_data(rec: Recording, filter_velocity_ms: float | None = None) -> WalkData:
+    """Columns t, tibia_angle_deg, tibia_velocity_dps and heel strikes (from `heel_strike` 0/1 or `heel_pressure`)."""
+    t = rec.finite_column("t")
+    theta = rec.finite_column("tibia_angle_deg")
+    vel = rec.finite_column("tibia_velocity_dps")
+    if t.size < 2 or np.any(np.diff(t) <= 0):
+        raise RecordingError("column 't' must be strictly increasing")
+    rate = 1.0 / float(np.median(np.diff(t)))
+    if filter_velocity_ms:
+        vel = moving_average(vel, window_samples(filter_velocity_ms, rate))
+    if "heel_strike" in rec.data.columns:
+        strikes = strikes_from_flags(rec.finite_column("heel_strike"))
+    elif "heel_pressure" in rec.data.columns:
+        p = rec.finite_column("heel_pressure")
+        lo, hi = np.percentile(p, [5, 95])
+        # Recordings from other tools use other pressure units: threshold at 30 % of the loaded range.
+        strikes = strikes_from_pressure(t, p, lo + 0.3 * (hi - lo), 0.1 * (hi - lo))
+    else:
+        raise RecordingError("missing column 'heel_strike' (0/1) or 'heel_pressure'")
+    return WalkData(t, theta, vel, strikes, rate)
+
+
+def calibrate_recording(data: WalkData, strides: int | None = None, method: str = "fused") -> PhaseConfig:
+    """CPC calibration on the first `strides` complete strides (all by default)."""
+    s = Strides.from_recording(data.t, data.theta, data.thetadot, data.strikes, strides)
+    cal = calibrate_phase(s)
+    return cal.to_phase_config(method, {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")})
+
+
+def save_calibration(path: Path, phase: PhaseConfig) -> None:
+    body = {"schema": CAL_SCHEMA, "phase": phase.to_dict()}
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(yaml.safe_dump(body, sort_keys=False), encoding="utf-8")
+    tmp.replace(path)
+
+
+def load_calibration(path: Path) -> PhaseConfig:
+    """A calibration file (or a profile/config with a `phase` section), validated like a device config."""
+    try:
+        body = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise RecordingError(f"{path}: cannot read calibration ({exc})".replace("\n", " ")) from exc
+    section = body.get("phase") if isinstance(body, dict) else None
+    if section is None and isinstance(body, dict) and isinstance(body.get("config"), dict):
+        section = body["config"].get("phase")
+    if not isinstance(section, dict):
+        raise RecordingError(f"{path}: no 'phase' calibration section")
+    try:
+        cfg = config_from_dict({**default_config_dict(), "phase": section})
+    except ConfigError as exc:
+        raise RecordingError(f"{path}: {exc}") from exc
+    assert cfg.phase is not None
+    return cfg.phase
+
+
+@dataclass
+class Evaluation:
+    strides: int
+    mean_abs_error_pct: float
+    max_abs_error_pct: float
+    per_stride: list[dict]
+    method: str
+
+    def to_dict(self) -> dict:
+        return {"strides": self.strides, "mean_abs_error_pct": round(self.mean_abs_error_pct, 4),
+                "max_abs_error_pct": round(self.max_abs_error_pct, 4), "method": self.method,
+                "per_stride": self.per_stride}
+
+
+def estimate(data: WalkData, phase: PhaseConfig) -> np.ndarray:
+    """Causal per-sample gait % over the whole recording, as the device computes it."""
+    _, est = make_estimator(phase)
+    assert est is not None
+    phi = phase_deg_array(data.theta, data.thetadot, phase.cpc)
+    hs = np.zeros(data.t.size, dtype=bool)
+    hs[data.strikes] = True
+    update = est.update
+    return np.array([update(t, p, h) for t, p, h in zip(data.t.tolist(), phi.tolist(), hs.tolist())])
+
+
+def evaluate(data: WalkData, phase: PhaseConfig) -> Evaluation:
+    """Circular error of the estimate against heel-strike ground truth on every complete stride."""
+    if data.strikes.size < 2:
+        raise RecordingError(f"too few strides: {max(data.strikes.size - 1, 0)} complete strides, need at least 1")
+    _check_fit(data, phase)
+    truth, stride = ground_truth_pct(data.t, data.strikes)
+    err = circular_error(estimate(data, phase), truth)
+    per = []
+    for j in range(data.strikes.size - 1):
+        e = err[stride == j]
+        i = int(np.argmax(e))
+        per.append({"stride": j + 1, "mean_abs_error_pct": round(float(e.mean()), 4),
+                    "max_abs_error_pct": round(float(e[i]), 4),
+                    "max_at_gait_pct": round(float(truth[stride == j][i]), 2)})
+    inside = stride >= 0
+    return Evaluation(len(per), float(err[inside].mean()), float(err[inside].max()), per, phase.method)
+
+
+def _check_fit(data: WalkData, phase: PhaseConfig) -> None:
+    """Refuse a calibration whose centred portrait does not wind once clockwise per stride on this recording."""
+    phi = phase_deg_array(data.theta, data.thetadot, phase.cpc)
+    bad = 0
+    n = data.strikes.size - 1
+    for a, b in zip(data.strikes[:-1], data.strikes[1:]):
+        turns = (np.mod(np.diff(phi[a:b]) + 180.0, 360.0) - 180.0).sum() / 360.0
+        bad += not -1.25 < turns < -0.75
+    if bad > n / 2:
+        raise RecordingError(f"calibration does not fit the recording: in {bad} of {n} strides the calibrated "
+                             "portrait does not wind once clockwise around its centre (another walker or sensor?)")
