@@ -9,7 +9,11 @@ import pandas as pd
 import pytest
 from scipy.interpolate import CubicSpline
 
+from pvitune.control.config import merge
+from pvitune.control.cpc import Strides, calibrate_phase
 from pvitune.control.filters import moving_average
+from pvitune.control.volitional import EmgCalibration
+from pvitune.defaults import default_config_dict
 from pvitune.reference import load_reference
 
 
@@ -55,3 +59,12 @@ def synthetic_walk(strides: int, seed: int = 0, band: str = "Slow", stride_s: fl
 @pytest.fixture
 def walk():
     return synthetic_walk
+
+
+@pytest.fixture(scope="module")
+def full_config() -> dict:
+    """A config with a phase calibration (paper estimator) and an EMG calibration."""
+    w = synthetic_walk(15, seed=4)
+    cal = calibrate_phase(Strides.from_recording(w.t, w.theta, w.thetadot, w.strikes))
+    emg = EmgCalibration.from_slopes(1.0, 1.0, 4.0, 0.25).to_dict()
+    return merge(default_config_dict(75.0), {"phase": cal.to_phase_config("paper").to_dict(), "emg": emg})

@@ -81,8 +81,8 @@ class FusedEstimator:
         new = predicted + CORRECTOR_GAIN * circular_delta(target, predicted)
         if new < s:
             new = s  # monotone: hold rather than run backwards
-        if self._t_hs is not None and new >= 99.9 and t - self._t_hs < self._period:
-            new = 99.9  # do not wrap before the heel strike is due
+        if new >= 99.9 and self._t_hs is not None and 0.5 * self._period < t - self._t_hs < self._period:
+            new = 99.9  # late in the stride: do not wrap before the heel strike is due
         self._s = new % 100.0
         return self._s
 
