@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 from .phase import PhaseMap
 
-CORRECTOR_GAIN = 0.08
-"""Share of the innovation taken per tick (about a 60 ms time constant at 220 Hz)."""
+CORRECTOR_TAU_S = 0.06
+"""Time constant with which the estimate is pulled toward the blended target (rate-independent)."""
 PERIOD_MEMORY = 3
 
 
@@ -78,7 +78,8 @@ class FusedEstimator:
         if heel_strike and s > 50.0:
             s = 0.0  # wrap forward to the new stride
         predicted = s + 100.0 * dt / self._period
-        new = predicted + CORRECTOR_GAIN * circular_delta(target, predicted)
+        gain = dt / (CORRECTOR_TAU_S + dt)  # first-order pull, the same in seconds at any tick rate
+        new = predicted + gain * circular_delta(target, predicted)
         if new < s:
             new = s  # monotone: hold rather than run backwards
         if new >= 99.9 and self._t_hs is not None and 0.5 * self._period < t - self._t_hs < self._period:
