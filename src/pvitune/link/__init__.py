@@ -1,0 +1,19 @@
+"""The wire contract (DESIGN.md, protocol v1) and its client: key expressions, JSON codec, message schemas,
+Zenoh session defaults, and `DeviceClient`. Documented in docs/protocol.md.
+
+Imports only `pvitune.control` (for the telemetry field list and modes), so dashboards and scripts can use it
+without the device.
+"""
+
+from .client import DeviceClient, TelemetryStats
+from .codec import ENCODING, PROTOCOL_VERSION, ProtocolError, decode, encode, encode_telemetry
+from .errors import BadReply, DiscoveryError, LinkError, NoReply
+from .keys import DEFAULT_DEVICE_ID, DEFAULT_ENDPOINT, check_device_id
+from .messages import COMMANDS, EVENT_KINDS
+from .session import LEASE_MS, close_session, open_session, zenoh_config
+
+__all__ = [
+    "DeviceClient", "TelemetryStats", "LinkError", "NoReply", "BadReply", "DiscoveryError", "ProtocolError",
+    "encode", "decode", "encode_telemetry", "ENCODING", "PROTOCOL_VERSION", "DEFAULT_DEVICE_ID", "DEFAULT_ENDPOINT",
+    "check_device_id", "COMMANDS", "EVENT_KINDS", "LEASE_MS", "open_session", "close_session", "zenoh_config",
+]

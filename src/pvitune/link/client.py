@@ -1,0 +1,359 @@
+"""`DeviceClient`: what dashboards and scripts use to watch and tune one device over Zenoh.
+
+Three threads of its own, none of them Zenoh's: telemetry is received into a Zenoh `RingChannel` and drained by
+the client's receiver thread into a bounded buffer (a slow consumer loses old samples, the device never feels
+back-pressure); liveliness, status and events go through a queue to the supervisor thread, which tracks the
+connection, resynchronises config and status when the device (re)appears, and runs the user's callbacks.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import zenoh
+
+from . import keys
+from .codec import ENCODING, ProtocolError, decode, encode
+from .errors import BadReply, DiscoveryError, NoReply
+from .session import LEASE_MS, close_session, open_session
+
+log = logging.getLogger("pvitune.link")
+
+TELEMETRY_RING = 1024
+"""Zenoh-side ring: samples waiting for the receiver thread (about 1 s at 1000 Hz)."""
+DEFAULT_TIMEOUT_S = 2.0
+
+
+@dataclass
+class TelemetryStats:
+    """Counters of the telemetry stream as this client saw it."""
+
+    received: int = 0
+    """Samples decoded."""
+    missing: int = 0
+    """Sequence numbers skipped: lost on the way, dropped by the device's hand-off or by the client's Zenoh ring."""
+    overflowed: int = 0
+    """Samples pushed out of the client's buffer because nobody drained it in time."""
+    restarts: int = 0
+    """Times the sequence went backwards (the device restarted)."""
+    malformed: int = 0
+    """Payloads that were not version-1 JSON objects (ignored)."""
+
+
+class DeviceClient:
+    """A connection to one device (`pvitune/<device_id>/...`).
+
+    `connect`: Zenoh endpoints to connect to (retried in the background, so the device may start later or
+    restart). `device_id`: None discovers the only device present (DiscoveryError if none or several within
+    `discover_timeout`). `wait`: seconds the constructor waits for the device to appear (it does not fail if it
+    does not). Thread-safe; callbacks run on the client's supervisor thread and must not block for long.
+    """
+
+    def __init__(self, connect: Sequence[str] = (keys.DEFAULT_ENDPOINT,), device_id: str | None = keys.DEFAULT_DEVICE_ID,
+                 *, listen: Sequence[str] = (), telemetry_buffer: int = 4096, timeout: float = DEFAULT_TIMEOUT_S,
+                 wait: float = 2.0, discover_timeout: float = 2.0, lease_ms: int = LEASE_MS) -> None:
+        if telemetry_buffer < 1:
+            raise ValueError("telemetry_buffer must be >= 1")
+        self.timeout = timeout
+        self._session = open_session(listen, connect, lease_ms)
+        self._closed = False
+        self._inbox: queue.SimpleQueue[tuple[str, Any]] = queue.SimpleQueue()
+        self._lock = threading.Lock()
+        self._devices: set[str] = set()
+        self._seen_device = threading.Condition(self._lock)
+        self._connected = threading.Event()
+        self._connection_callbacks: list[Callable[[bool], None]] = []
+        self._status_callbacks: list[Callable[[dict], None]] = []
+        self._event_callbacks: list[Callable[[dict], None]] = []
+        self._telemetry_callbacks: list[Callable[[dict], None]] = []
+        self._telemetry: deque[dict] = deque(maxlen=telemetry_buffer)
+        self._events: deque[dict] = deque(maxlen=1000)
+        self.telemetry_stats = TelemetryStats()
+        self.latest_telemetry: dict | None = None
+        """The newest telemetry sample received (None before the first)."""
+        self.last_status: dict | None = None
+        """The newest status (published or fetched); refreshed on every (re)connection."""
+        self.last_config: dict | None = None
+        """The newest `{"v", "version", "config"}` fetched; refreshed on (re)connection and after `config_applied`."""
+        self.resyncs = 0
+        """Times config and status were re-fetched because the device appeared, reappeared or restarted."""
+        self._last_seq: int | None = None
+        self._instance: str | None = None
+        try:
+            self._alive_sub = self._session.liveliness().declare_subscriber(
+                keys.ALIVE_ANY, self._alive_sample, history=True)
+            self.device_id = keys.check_device_id(device_id) if device_id is not None \
+                else self._discover(discover_timeout)
+            self._declare_device_subscribers()
+        except BaseException:
+            close_session(self._session)
+            raise
+        self._supervisor = threading.Thread(target=self._supervise, name="pvitune-link-supervisor", daemon=True)
+        self._receiver = threading.Thread(target=self._receive, name="pvitune-link-telemetry", daemon=True)
+        self._supervisor.start()
+        self._receiver.start()
+        if wait > 0:
+            self.wait_connected(wait)
+
+    # ------------------------------------------------------------------ public API
+    @property
+    def connected(self) -> bool:
+        """The device's liveliness token is present and config/status were fetched since it (re)appeared."""
+        return self._connected.is_set()
+
+    def wait_connected(self, timeout: float) -> bool:
+        return self._connected.wait(timeout)
+
+    def list_devices(self) -> list[str]:
+        """Ids of the devices whose liveliness token this session currently sees, sorted."""
+        with self._lock:
+            return sorted(self._devices)
+
+    def on_connection(self, callback: Callable[[bool], None]) -> None:
+        """`callback(True)` after each (re)connection and resync, `callback(False)` when the device goes away."""
+        self._connection_callbacks.append(callback)
+
+    def on_status(self, callback: Callable[[dict], None]) -> None:
+        self._status_callbacks.append(callback)
+
+    def on_event(self, callback: Callable[[dict], None]) -> None:
+        self._event_callbacks.append(callback)
+
+    def on_telemetry(self, callback: Callable[[dict], None]) -> None:
+        """Called on the receiver thread for every sample; keep it short (or use `drain_telemetry`)."""
+        self._telemetry_callbacks.append(callback)
+
+    def drain_telemetry(self, max_items: int | None = None) -> list[dict]:
+        """Samples received since the last drain, oldest first (at most the buffer size; see telemetry_stats)."""
+        out: list[dict] = []
+        popleft = self._telemetry.popleft
+        while max_items is None or len(out) < max_items:
+            try:
+                out.append(popleft())
+            except IndexError:
+                break
+        return out
+
+    def drain_events(self) -> list[dict]:
+        """Events received since the last drain, oldest first (the last 1000 at most)."""
+        out: list[dict] = []
+        while self._events:
+            out.append(self._events.popleft())
+        return out
+
+    def status(self, timeout: float | None = None) -> dict:
+        """Fetch the device's status now (`get pvitune/<id>/status`); NoReply/BadReply on failure."""
+        message = self._get(keys.status(self.device_id), None, timeout)
+        self.last_status = message
+        return message
+
+    def config(self, timeout: float | None = None) -> dict:
+        """Fetch `{"v": 1, "version": N, "config": {...whole config...}}`; NoReply/BadReply on failure."""
+        message = self._get(keys.config(self.device_id), None, timeout)
+        self.last_config = message
+        return message
+
+    def command(self, name: str, payload: dict | None = None, timeout: float | None = None) -> dict:
+        """Send `cmd/<name>` and return the device's reply dict (`ok` true or false; false carries `error`, `fields`).
+
+        Raises NoReply if nothing answered within `timeout` (default: the client's), BadReply if the answer is not
+        a protocol message. A refusal is not an exception: check `reply["ok"]`.
+        """
+        return self._get(keys.cmd(self.device_id, name), encode(payload or {}), timeout)
+
+    def set_config(self, partial: dict, expected_version: int | None = None, timeout: float | None = None) -> dict:
+        """Merge `partial` into the device's config; reply `{"ok": true, "version": N}` or a refusal."""
+        return self.command("set_config", {"config": partial, "expected_version": expected_version}, timeout)
+
+    def set_mode(self, mode: str, timeout: float | None = None) -> dict:
+        return self.command("set_mode", {"mode": mode}, timeout)
+
+    def estop(self, timeout: float | None = None) -> dict:
+        return self.command("estop", {}, timeout)
+
+    def sim(self, activity: str | None = None, intent: float | None = None, speed: str | None = None,
+            timeout: float | None = None) -> dict:
+        """Virtual patient only: change activity / intent / speed (omitted ones stay)."""
+        payload = {k: v for k, v in (("activity", activity), ("intent", intent), ("speed", speed)) if v is not None}
+        return self.command("sim", payload, timeout)
+
+    def ping(self, timeout: float | None = None) -> dict:
+        return self.command("ping", {}, timeout)
+
+    def close(self, timeout_s: float = 2.0) -> None:
+        """Undeclare everything and close the session within about `timeout_s`."""
+        if self._closed:
+            return
+        self._closed = True
+        for sub in (getattr(self, "_telemetry_sub", None), getattr(self, "_status_sub", None),
+                    getattr(self, "_events_sub", None), getattr(self, "_alive_sub", None)):
+            if sub is not None:
+                try:
+                    sub.undeclare()
+                except zenoh.ZError:
+                    pass
+        self._inbox.put(("stop", None))
+        self._receiver.join(timeout_s / 2)
+        self._supervisor.join(timeout_s / 2)
+        if not close_session(self._session, timeout_s / 2):
+            log.warning("Zenoh session did not close within %.1f s", timeout_s / 2)
+
+    def __enter__(self) -> DeviceClient:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ internals
+    def _get(self, key: str, payload: bytes | None, timeout: float | None) -> dict:
+        timeout = self.timeout if timeout is None else timeout
+        kwargs = {"payload": payload, "encoding": ENCODING} if payload is not None else {}
+        for reply in self._session.get(key, timeout=timeout, **kwargs):
+            if reply.ok is None:
+                raise BadReply(f"{key}: error reply {reply.err.payload.to_bytes()!r}")
+            try:
+                return decode(reply.ok.payload.to_bytes())
+            except ProtocolError as exc:
+                raise BadReply(f"{key}: {exc}") from None
+        raise NoReply(f"no reply from device {self.device_id!r} on {key} within {timeout:g} s")
+
+    def _discover(self, timeout: float) -> str:
+        with self._seen_device:
+            self._seen_device.wait_for(lambda: self._devices, timeout)
+        time.sleep(0.1)  # let the other tokens of a busy network arrive too
+        found = self.list_devices()
+        if len(found) != 1:
+            raise DiscoveryError(f"several devices found ({', '.join(found)}); pass a device id" if found
+                                 else f"no device found within {timeout:g} s")
+        return found[0]
+
+    def _alive_sample(self, sample: zenoh.Sample) -> None:
+        """Zenoh callback: track the device set (cheap, never blocks) and tell the supervisor."""
+        device = keys.device_id_of(str(sample.key_expr))
+        if device is None:
+            return
+        present = sample.kind == zenoh.SampleKind.PUT
+        with self._seen_device:
+            if present:
+                self._devices.add(device)
+            else:
+                self._devices.discard(device)
+            self._seen_device.notify_all()
+        self._inbox.put(("alive", (device, present)))
+
+    def _declare_device_subscribers(self) -> None:
+        s, d = self._session, self.device_id
+        self._telemetry_sub = s.declare_subscriber(keys.telemetry(d), zenoh.handlers.RingChannel(TELEMETRY_RING))
+        self._status_sub = s.declare_subscriber(keys.status(d), lambda smp: self._inbox.put(("status", smp)))
+        self._events_sub = s.declare_subscriber(keys.events(d), lambda smp: self._inbox.put(("event", smp)))
+
+    def _receive(self) -> None:
+        recv = self._telemetry_sub.handler.recv
+        stats = self.telemetry_stats
+        buf = self._telemetry
+        while True:
+            try:
+                payload = recv().payload.to_bytes()
+            except zenoh.ZError:
+                return  # undeclared: closing
+            try:
+                sample = decode(payload)
+            except ProtocolError:
+                stats.malformed += 1
+                continue
+            seq = sample.get("seq")
+            if isinstance(seq, int):
+                last = self._last_seq
+                if last is not None:
+                    if seq > last + 1:
+                        stats.missing += seq - last - 1
+                    elif seq <= last:
+                        stats.restarts += 1
+                self._last_seq = seq
+            stats.received += 1
+            if len(buf) == buf.maxlen:
+                stats.overflowed += 1
+            buf.append(sample)
+            self.latest_telemetry = sample
+            for callback in self._telemetry_callbacks:
+                self._run_callback(callback, sample)
+
+    def _supervise(self) -> None:
+        while True:
+            kind, item = self._inbox.get()
+            if kind == "stop":
+                return
+            try:
+                if kind == "alive":
+                    self._on_alive(*item)
+                elif kind == "status":
+                    self._on_status(decode(item.payload.to_bytes()))
+                elif kind == "event":
+                    self._on_event(decode(item.payload.to_bytes()))
+            except ProtocolError as exc:
+                log.warning("ignoring a malformed %s message: %s", kind, exc)
+
+    def _on_alive(self, device: str, present: bool) -> None:
+        if device != self.device_id:
+            return
+        if present:
+            self._resync()
+        elif self._connected.is_set():
+            self._connected.clear()
+            self._notify_connection(False)
+
+    def _resync(self) -> None:
+        """Fetch config and status after the device (re)appeared; connected once both arrived."""
+        timeout = min(self.timeout, 1.0)
+        for _attempt in range(3):
+            if self._closed:
+                return
+            try:
+                self.config(timeout)
+                status = self.status(timeout)
+                break
+            except (NoReply, BadReply) as exc:
+                log.info("resync with %s failed (%s); retrying", self.device_id, exc)
+        else:
+            return
+        self._instance = status.get("instance")
+        self.resyncs += 1
+        self._connected.set()
+        self._notify_connection(True)
+
+    def _on_status(self, status: dict) -> None:
+        if status.get("instance") != self._instance:
+            # Restarted without us seeing its token go (quicker than the lease), or an earlier resync failed.
+            self._resync()
+            return
+        self.last_status = status
+        for callback in self._status_callbacks:
+            self._run_callback(callback, status)
+
+    def _on_event(self, event: dict) -> None:
+        self._events.append(event)
+        if event.get("kind") == "config_applied":
+            try:
+                self.config()
+            except (NoReply, BadReply) as exc:
+                log.info("could not refresh config after config_applied: %s", exc)
+        for callback in self._event_callbacks:
+            self._run_callback(callback, event)
+
+    def _notify_connection(self, connected: bool) -> None:
+        for callback in self._connection_callbacks:
+            self._run_callback(callback, connected)
+
+    @staticmethod
+    def _run_callback(callback: Callable[[Any], None], arg: Any) -> None:
+        try:
+            callback(arg)
+        except Exception:  # a user's callback must not kill the client's threads
+            log.exception("callback %r failed", callback)

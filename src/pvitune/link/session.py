@@ -1,0 +1,60 @@
+"""Zenoh sessions with this project's safe defaults, shared by the device and every client.
+
+Peer mode, explicit endpoints only (multicast and gossip scouting off), a 1 s lease so a silent peer is noticed
+within about 1.5 s, and connect endpoints retried in the background (a client may start before its device, and
+finds it again after a restart).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections.abc import Sequence
+
+import zenoh
+
+LEASE_MS = 1000
+"""`transport/link/tx/lease`: a peer silent this long is dropped (keep-alives go every lease/4)."""
+RETRY_INIT_MS = 100
+RETRY_MAX_MS = 1000
+
+
+def zenoh_config(listen: Sequence[str] = (), connect: Sequence[str] = (), lease_ms: int = LEASE_MS) -> zenoh.Config:
+    """A peer config that listens and connects exactly where told and nowhere else."""
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false")
+    conf.insert_json5("scouting/delay", "0")
+    conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    # Never fail or block at open: keep retrying in the background (a peer with timeout 0 would give up for good).
+    conf.insert_json5("connect/timeout_ms", "-1")
+    conf.insert_json5("connect/exit_on_failure", "false")
+    conf.insert_json5("connect/retry", json.dumps({"period_init_ms": RETRY_INIT_MS, "period_max_ms": RETRY_MAX_MS,
+                                                   "period_increase_factor": 2}))
+    conf.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
+    return conf
+
+
+def open_session(listen: Sequence[str] = (), connect: Sequence[str] = (), lease_ms: int = LEASE_MS) -> zenoh.Session:
+    """Open a session; a bad or busy endpoint raises zenoh.ZError with Zenoh's own message."""
+    return zenoh.open(zenoh_config(listen, connect, lease_ms))
+
+
+def close_session(session: zenoh.Session, timeout_s: float = 2.0) -> bool:
+    """Close `session` from a helper thread and wait at most `timeout_s`; False if it did not finish in time.
+
+    A session with callbacks still running can hang in `close()`; the caller decides what to do then
+    (a process about to exit just exits).
+    """
+    done = threading.Event()
+
+    def close() -> None:
+        try:
+            session.close()
+        finally:
+            done.set()
+
+    threading.Thread(target=close, name="zenoh-close", daemon=True).start()
+    return done.wait(timeout_s)
