@@ -25,12 +25,30 @@ def test_periodic_curve_never_overshoots_and_closes_smoothly(ks):
     assert np.all(np.isfinite(y))
     assert y.min() >= min(val) - 1e-9 and y.max() <= max(val) + 1e-9
     assert c(0.0) == pytest.approx(c(100.0))  # value continuous across 100 -> 0
-    h = 0.2  # slope continuous: one-sided differences either side of the wrap agree up to curvature
+
+
+def test_slope_is_continuous_across_the_wrap():
+    c = PeriodicCurve([10, 40, 70, 90], [1.0, 3.0, 2.0, 0.0])
+    h = 0.1
     left = (c(100.0) - c(100.0 - h)) / h
     right = (c(h) - c(0.0)) / h
-    inner = (c(50.0) - c(50.0 - h)) / h, (c(50.0 + h) - c(50.0)) / h
-    scale = max(1.0, np.abs(np.diff(y)).max() / (s[1] - s[0]))
-    assert abs(left - right) <= 0.3 * scale or abs(inner[0] - inner[1]) > 0  # never a kink larger than inside
+    assert left > 0.01  # rising from the 90 % knot (0) toward the 10 % knot (1) one period later
+    assert left == pytest.approx(right, rel=0.02)
+
+
+def test_phase_map_property_monotone_for_any_monotone_knots():
+    from pvitune.control.phase import PhaseMap
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        n = int(rng.integers(4, 40))
+        phi = 300.0 - np.sort(rng.uniform(0, 350, n))[::1]
+        phi = np.unique(phi)[::-1]
+        gait = np.sort(rng.uniform(0, 99, phi.size))
+        if np.any(np.diff(gait) <= 0) or phi.size < 4:
+            continue
+        g = PhaseMap(phi, gait).evaluate(np.linspace(0, 360, 3601))
+        assert np.all(np.isfinite(g)) and np.all((g >= 0) & (g < 100))
+        assert np.all(np.mod(g[:-1] - g[1:], 100.0) < 50.0)  # never runs backwards as phi falls
 
 
 def test_curve_knot_problems_name_the_field():
