@@ -1,0 +1,86 @@
+"""What the patient does: walking, or a static posture with its own muscle activity.
+
+Muscle activations are fractions of a maximal voluntary contraction (1.0 = MVC). `intent` (0..1) is how strongly
+the patient drives the prosthesis on purpose: while walking it adds a gastrocnemius burst in 40-75 % of the stride
+(the paper's high-intent trial); in tip-toe standing and foot tapping it sets the effort; maximal contractions are
+maximal whatever the intent; rest and quiet standing ignore it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+ACTIVITIES = ("walk", "stand", "rest", "mvc_plantarflex", "mvc_dorsiflex", "tiptoe", "tap")
+
+WALK_GAS_PEAK = 0.80
+"""Gastrocnemius activation at the peak of its stance burst while walking, fraction of MVC."""
+WALK_TA_PEAK = 0.78
+"""Tibialis anterior activation at the peak of its early-stance burst."""
+WALK_TONIC = 0.03
+INTENT_BURST = 0.95
+"""Extra gastrocnemius activation at intent 1 in the volitional window."""
+INTENT_TONIC = 0.10
+"""Extra gastrocnemius activation at intent 1 through the whole stride (unintended co-activation)."""
+INTENT_WINDOW_PCT = (40.0, 75.0)
+CONTRACTION_RAMP_S = 0.4
+TAP_PERIOD_S = 1.0
+
+
+@dataclass(frozen=True)
+class Posture:
+    """A static activity's body state (the prosthesis decides the rest)."""
+
+    tibia_deg: float
+    load_bw: float
+    """Vertical load on the prosthetic foot, body weights."""
+    moment_nm_per_kg: float
+    """The body's own ankle moment (dorsiflexing +): standing leans slightly forward of the ankle."""
+    sway_deg: float = 0.0
+    """Amplitude of the slow (0.2 Hz) postural sway of the tibia."""
+
+
+SEATED = Posture(tibia_deg=5.0, load_bw=0.08, moment_nm_per_kg=0.0)
+STANDING = Posture(tibia_deg=-2.0, load_bw=0.5, moment_nm_per_kg=-0.25, sway_deg=0.6)
+POSTURES = {"stand": STANDING, "tiptoe": STANDING, "rest": SEATED, "mvc_plantarflex": SEATED,
+            "mvc_dorsiflex": SEATED, "tap": SEATED}
+
+
+def _window(x: float, lo: float, hi: float) -> float:
+    """sin^2 window: 0 outside [lo, hi], 1 at its centre, smooth at the edges."""
+    if x <= lo or x >= hi:
+        return 0.0
+    return math.sin(math.pi * (x - lo) / (hi - lo)) ** 2
+
+
+def _ramp(t: float) -> float:
+    return 1.0 if t >= CONTRACTION_RAMP_S else math.sin(0.5 * math.pi * t / CONTRACTION_RAMP_S) ** 2
+
+
+def walking_activation(pct: float, gas_shape: float, ta_shape: float, intent: float) -> tuple[float, float]:
+    """(GAS, TA) activations while walking: the reference envelopes plus the volitional burst."""
+    lo, hi = INTENT_WINDOW_PCT
+    gas = WALK_TONIC + WALK_GAS_PEAK * gas_shape + intent * (INTENT_TONIC + INTENT_BURST * _window(pct, lo, hi))
+    ta = WALK_TONIC + WALK_TA_PEAK * ta_shape
+    return gas, ta
+
+
+def static_activation(activity: str, intent: float, t_in_activity: float) -> tuple[float, float]:
+    """(GAS, TA) activations of a static activity, `t_in_activity` seconds after it began."""
+    if activity == "rest":
+        return 0.01, 0.01
+    if activity == "stand":
+        return 0.06, 0.03
+    if activity == "tiptoe":
+        return 0.06 + (0.1 + 0.85 * intent) * _ramp(t_in_activity), 0.04
+    if activity == "mvc_plantarflex":
+        r = _ramp(t_in_activity)
+        return 0.01 + r, 0.01 + 0.10 * r
+    if activity == "mvc_dorsiflex":
+        r = _ramp(t_in_activity)
+        return 0.01 + 0.08 * r, 0.01 + r
+    if activity == "tap":
+        x = (t_in_activity % TAP_PERIOD_S) / TAP_PERIOD_S
+        effort = 0.15 + 0.85 * intent
+        return 0.02 + 0.7 * effort * _window(x, 0.5, 0.95), 0.02 + effort * _window(x, 0.0, 0.45)
+    raise ValueError(f"activity: must be one of {', '.join(ACTIVITIES)}, not {activity!r}")

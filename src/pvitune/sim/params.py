@@ -1,0 +1,87 @@
+"""The virtual patient's physical and sensor parameters, in one place (docs/sim.md explains each choice)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+STRIDE_S = {"Very Slow": 1.45, "Slow": 1.25, "Free": 1.08}
+"""Mean stride period per speed band, s (about 1.25 s at 0.8 m/s)."""
+
+
+@dataclass(frozen=True)
+class GaitVariability:
+    """Stride-to-stride variability of the walking pattern (one draw per stride)."""
+
+    stride_cv: float = 0.02
+    """Coefficient of variation of the stride period (healthy: 1-3 %)."""
+    warp: float = 0.04
+    """SD of the within-stride time warp w(tau) = tau + a (1 - cos 2 pi tau) / (2 pi); |a| < 1 keeps it monotone."""
+    shank_scale_sd: float = 0.03
+    """SD of the relative amplitude of the tibia angle trajectory."""
+    shank_offset_sd_deg: float = 0.6
+    ankle_offset_sd_deg: float = 0.5
+    """SD of the offset of the body's loaded ankle trajectory."""
+    torque_scale_sd: float = 0.04
+    """SD of the relative size of the body's load moment."""
+    emg_scale_sd: float = 0.15
+    """SD of the relative amplitude of each muscle's burst."""
+
+
+@dataclass(frozen=True)
+class Mechanics:
+    """The prosthetic ankle in closed loop (see docs/sim.md for the model)."""
+
+    inertia_kgm2: float = 0.10
+    """Foot, footshell and the actuator's reflected rotor inertia about the ankle axis."""
+    contact_stiffness: float = 0.40
+    """Compliance of the body-foot-ground chain in stance, Nm/deg/kg: how hard the body's load pushes the ankle
+    toward its loaded trajectory."""
+    contact_damping: float = 0.006
+    """Nm s/deg/kg, the damping of that chain."""
+    toe_lever_m: float = 0.16
+    """Ankle axis to the forefoot contact: the largest dorsiflexing ground moment is load x g x this."""
+    heel_lever_m: float = 0.06
+    """Ankle axis to the heel contact: the largest plantarflexing ground moment is load x g x this."""
+    contact_fade_deg: float = 3.0
+    """A heel (forefoot) leaves the ground over this much plantarflexion (dorsiflexion) beyond foot flat."""
+    foot_flat_offset_deg: float = 0.5
+    """Ankle angle of a flat sole with a vertical tibia: foot flat is offset - tibia angle (fit to the reference
+    in mid-stance)."""
+    foot_mass_kg: float = 1.2
+    foot_com_m: float = 0.06
+    """Distance of the foot's centre of mass ahead of the ankle axis (its weight plantarflexes a free foot)."""
+    hard_stop_deg: float = 16.0
+    """Mechanical end stops of the OSL v1 ankle."""
+    hard_stop_nm_per_deg: float = 60.0
+    substeps: int = 4
+    """Integration steps per control period (semi-implicit Euler)."""
+    tibia_feedback_gain: float = 250.0
+    """deg/s^2 of tibia acceleration per Nm/kg of ankle torque beyond the body's own moment, in stance: an
+    ankle that plantarflexes harder holds the shank back (the paper saw actuation change the tibia kinematics)."""
+    tibia_feedback_hz: float = 1.5
+    """Natural frequency of the body's return to its own tibia trajectory."""
+    tibia_feedback_damping_ratio: float = 0.8
+    transition_s: float = 0.3
+    """Time constant of the body's blend from one activity's posture into the next."""
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """Noise of what a hardware backend would deliver."""
+
+    tibia_angle_noise_deg: float = 0.15
+    gyro_noise_dps: float = 1.5
+    gyro_bias_sd_dps: float = 0.8
+    """Each seed draws one constant gyro bias with this SD."""
+    ankle_angle_noise_deg: float = 0.03
+    ankle_velocity_noise_dps: float = 0.4
+    torque_noise_nm: float = 0.3
+    pressure_noise: float = 0.01
+    heel_gain: float = 1.1
+    """Heel sensor output per body weight on the heel (normalised units)."""
+    toe_gain: float = 1.0
+    emg_gain: float = 1.0
+    """Raw EMG RMS at a maximal contraction (sensor units)."""
+    emg_floor: float = 0.01
+    """RMS of the amplifier noise present with the muscle at rest."""
+    emg_highpass_hz: float = 20.0
