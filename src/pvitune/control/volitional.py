@@ -94,15 +94,19 @@ def contraction_peaks(contractions: list[np.ndarray], rest: float, muscle: str) 
     return [float(_finite(c, f"MVA {muscle} contraction {i + 1}").max()) - rest for i, c in enumerate(contractions)]
 
 
-def cocontraction_slopes(up: np.ndarray, ud: np.ndarray,
-                         min_samples: int = MIN_CONDITION_SAMPLES) -> tuple[float, float]:
-    """m_GAS: mean slope u_p/u_d where u_p > 0.5 and u_d < 0.5; m_TA: where u_p < 0.5 and u_d > 0.5."""
+def cocontraction_slopes(up: np.ndarray, ud: np.ndarray, min_samples: int = MIN_CONDITION_SAMPLES,
+                         threshold: float = 0.5) -> tuple[float, float]:
+    """m_GAS: mean slope u_p/u_d where u_p > 0.5 and u_d < 0.5; m_TA: where u_p < 0.5 and u_d > 0.5.
+
+    `threshold` is the paper's 0.5, kept editable for patients whose walking activation stays lower.
+    """
     up = _finite(up, "u_p")
     ud = _finite(ud, "u_d")
-    gas = (up > 0.5) & (ud < 0.5) & (ud > 0.0)
-    ta = (up < 0.5) & (ud > 0.5)
-    for name, mask, what in (("m_GAS", gas, "plantarflexion (u_p > 0.5, u_d < 0.5)"),
-                             ("m_TA", ta, "dorsiflexion (u_p < 0.5, u_d > 0.5)")):
+    th = threshold
+    gas = (up > th) & (ud < th) & (ud > 0.0)
+    ta = (up < th) & (ud > th)
+    for name, mask, what in (("m_GAS", gas, f"plantarflexion (u_p > {th:g}, u_d < {th:g})"),
+                             ("m_TA", ta, f"dorsiflexion (u_p < {th:g}, u_d > {th:g})")):
         if mask.sum() < min_samples:
             raise CalibrationError(
                 f"{name}: only {int(mask.sum())} samples of {what} in the walk, need at least {min_samples}; "

@@ -1,0 +1,13 @@
+"""Guided calibrations as headless step machines: the dashboard renders them, tests drive them directly.
+
+Each wizard is fed telemetry sample dicts (`feed`) and advanced by `poll()`; durations are measured in the
+device's own time (the samples' `t`), so link latency cannot shorten a contraction or a walk. Wizards talk to the
+device only through the `WizardDevice` protocol, which `pvitune.link.DeviceClient` satisfies.
+"""
+
+from .base import StepView, Wizard, WizardDevice
+from .cocontraction import CocontractionWizard
+from .mva import MvaResult, MvaWizard
+from .phase import PhaseWizard
+
+__all__ = ["CocontractionWizard", "MvaResult", "MvaWizard", "PhaseWizard", "StepView", "Wizard", "WizardDevice"]

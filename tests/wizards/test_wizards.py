@@ -1,0 +1,77 @@
+"""Each wizard end to end against the real controller and virtual patient (in process)."""
+
+from pvitune.control.config import config_from_dict
+from pvitune.wizards import CocontractionWizard, MvaWizard, PhaseWizard
+from pvitune.wizards.mva import MvaSettings
+from pvitune.wizards.phase import PhaseSettings
+
+
+def test_phase_wizard_calibrates_and_pushes(device, drive):
+    wiz = PhaseWizard(device, PhaseSettings(strides=12))
+    assert wiz.view().step == "idle"
+    wiz.start()
+    assert device.patient.activity == "walk" and device.handler.mode_requested == "passive"
+    drive(device, wiz, 40)
+    view = wiz.view()
+    assert view.step == "review", view.error
+    assert view.progress_text == "strides 12 / 12"
+    assert view.result["strides"] == 12 and view.result["cv_mean_error_pct"] < 3.0
+    portraits = wiz.portraits()
+    assert abs(portraits["Theta"].mean()) < abs(portraits["theta"].mean()) + 10
+    reply = wiz.accept()
+    assert reply["ok"] and wiz.view().step == "done" and wiz.pushed_version == 2
+    assert config_from_dict(device.handler.config).phase is not None
+    assert device.set_mode("pvic")["ok"]
+
+
+def test_phase_wizard_gives_up_without_strides(device, drive):
+    wiz = PhaseWizard(device, PhaseSettings(strides=10, max_seconds=5))
+    wiz.start()
+    device.sim(activity="stand")
+    drive(device, wiz, 10)
+    assert wiz.step == "failed" and "only 0 strides in 5 s" in wiz.error
+
+
+def test_mva_then_cocontraction_push_a_full_emg_calibration(device, drive):
+    mva = MvaWizard(device, MvaSettings(contractions=2, contract_s=1.5, relax_s=1.5, rest_s=2.0))
+    mva.start()
+    assert mva.step == "rest" and device.patient.activity == "rest"
+    seen = set()
+    t = 0.0
+    while mva.step not in ("review", "failed") and t < 30:
+        mva.feed(device.run(0.05))
+        mva.poll()
+        seen.add((mva.step, device.patient.activity))
+        t += 0.05
+    assert {("contract", "mvc_plantarflex"), ("contract", "mvc_dorsiflex"), ("relax", "rest")} <= seen
+    view = mva.view()
+    assert view.step == "review", view.error
+    r = mva.result
+    assert r.mva_gas > 0 and r.mva_ta > 0 and len(r.peaks_gas) == 2 and len(r.peaks_ta) == 2
+    assert max(r.peaks_gas) == r.mva_gas
+    mva.redo_contraction("TA", 1)
+    assert mva.step == "relax"
+    drive(device, mva, 10)
+    assert mva.step == "review" and len(mva.result.peaks_ta) == 2
+    assert mva.accept() is None and mva.step == "done"  # no slopes yet: kept for the co-contraction step
+
+    co = CocontractionWizard(device, mva.result)
+    co.start()
+    assert device.patient.activity == "walk"
+    drive(device, co, 40)
+    view = co.view()
+    assert view.step == "review", view.error
+    c = co.calibration
+    assert c.m_ta < c.m0 < c.m_gas
+    reply = co.accept()
+    assert reply["ok"], reply
+    emg = config_from_dict(device.handler.config).emg
+    assert emg.mva_gas == mva.result.mva_gas and emg.m_gas == c.m_gas
+    assert device.set_mode("hvc")["ok"] is False  # hvc also needs the phase calibration
+
+
+def test_a_stale_push_is_refused_and_reported(device):
+    wiz = PhaseWizard(device)
+    device.last_config = {"version": 99}  # another dashboard pushed meanwhile
+    reply = wiz.push({"limits": {"torque_nm": 40}})
+    assert not reply["ok"] and "stale expected_version" in wiz.error
