@@ -46,16 +46,22 @@ def walk_data(rec: Recording, filter_velocity_ms: float | None = None) -> WalkDa
     rate = 1.0 / float(np.median(np.diff(t)))
     if filter_velocity_ms:
         vel = moving_average(vel, window_samples(filter_velocity_ms, rate))
-    if "heel_strike" in rec.data.columns:
-        strikes = strikes_from_flags(rec.finite_column("heel_strike"))
-    elif "heel_pressure" in rec.data.columns:
+    strikes = _heel_strikes(rec, t)
+    return WalkData(t, theta, vel, strikes, rate)
+
+
+def _heel_strikes(rec: Recording, t: np.ndarray) -> np.ndarray:
+    """Rising edges of `heel_strike`; from `heel_pressure` when there is no such column or it holds no strides."""
+    has_flags = "heel_strike" in rec.data.columns
+    strikes = strikes_from_flags(rec.finite_column("heel_strike")) if has_flags else np.empty(0, dtype=int)
+    if strikes.size < 2 and "heel_pressure" in rec.data.columns:
         p = rec.finite_column("heel_pressure")
         lo, hi = np.percentile(p, [5, 95])
         # Recordings from other tools use other pressure units: threshold at 30 % of the loaded range.
         strikes = strikes_from_pressure(t, p, lo + 0.3 * (hi - lo), 0.1 * (hi - lo))
-    else:
+    elif not has_flags:
         raise RecordingError("missing column 'heel_strike' (0/1) or 'heel_pressure'")
-    return WalkData(t, theta, vel, strikes, rate)
+    return strikes
 
 
 def calibrate_recording(data: WalkData, strides: int | None = None, method: str = "fused") -> PhaseConfig:
