@@ -1,0 +1,99 @@
+"""`pvitune device`: the controller process (real-time loop, backend, Zenoh node)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+from ..cli import CommandError
+
+DEFAULT_RATE_HZ = 220.0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from ..link.keys import DEFAULT_DEVICE_ID, DEFAULT_ENDPOINT
+
+    p = subparsers.add_parser("device", help="run the controller: real-time loop, backend, Zenoh node",
+                              description=__doc__)
+    p.add_argument("--backend", choices=("sim", "osl"), default="sim",
+                   help="sim: the virtual patient (default); osl: the Open-Source Leg via opensourceleg")
+    p.add_argument("--id", dest="device_id", default=DEFAULT_DEVICE_ID, metavar="ID",
+                   help=f"device id [a-z0-9-]{{1,32}}, the key prefix pvitune/<id>/ (default {DEFAULT_DEVICE_ID})")
+    p.add_argument("--listen", action="append", metavar="ENDPOINT",
+                   help=f"Zenoh endpoint to listen on, repeatable (default {DEFAULT_ENDPOINT})")
+    p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                   help="Zenoh endpoint to connect to, repeatable (retried in the background)")
+    p.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ",
+                   help="control rate, up to 1000 Hz (default 220)")
+    p.add_argument("--profile", type=Path, metavar="FILE",
+                   help="start with this user's config (a pvitune profile, or a YAML controller config)")
+    p.add_argument("--duration", type=float, metavar="S", help="stop cleanly after S seconds")
+    p.add_argument("--stats-json", action="store_true", help="print the loop statistics as one JSON object at exit")
+    p.add_argument("--seed", type=int, default=0, help="virtual patient seed (sim backend)")
+    p.add_argument("--osl-config", type=Path, metavar="FILE", help="OSL hardware settings YAML (osl backend)")
+    p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    p.set_defaults(run=run)
+
+
+def _options(args: argparse.Namespace):
+    from ..link.keys import DEFAULT_ENDPOINT, check_device_id
+    from ..device.rt_loop import MAX_RATE_HZ
+    from ..device.runtime import DeviceOptions
+
+    try:
+        check_device_id(args.device_id)
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    if not 1.0 <= args.rate <= MAX_RATE_HZ:
+        raise CommandError(f"--rate must be between 1 and {MAX_RATE_HZ:g} Hz, got {args.rate:g}")
+    if args.duration is not None and not args.duration > 0:
+        raise CommandError(f"--duration must be > 0 s, got {args.duration:g}")
+    return DeviceOptions(backend=args.backend, device_id=args.device_id, listen=args.listen or [DEFAULT_ENDPOINT],
+                         connect=args.connect, rate_hz=args.rate, profile=args.profile, duration_s=args.duration,
+                         seed=args.seed, osl_config=args.osl_config)
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(stream=sys.stderr, level=args.log_level,
+                        format="%(asctime)s pvitune device %(levelname)s: %(message)s")
+    options = _options(args)
+    import zenoh
+
+    from ..device.backend import BackendError
+    from ..device.profile_loader import ProfileLoadError, load_config
+    from ..device.runtime import DeviceRuntime
+
+    try:
+        config = load_config(options.profile) if options.profile else None
+    except ProfileLoadError as exc:
+        raise CommandError(str(exc)) from None
+    try:
+        device = DeviceRuntime(options, config)
+    except BackendError as exc:
+        raise CommandError(f"{options.backend} backend: {exc}") from None
+    except zenoh.ZError as exc:
+        raise CommandError(f"cannot open the Zenoh session ({', '.join(options.listen)}): {exc}") from None
+
+    def on_signal(signum: int, _frame: object) -> None:
+        device.request_stop(signal.Signals(signum).name)
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        device.start()
+        device.stopping.wait(options.duration_s)  # returns early on a signal or a loop failure
+        device.request_stop("duration" if not device.stopping.is_set() else "signal")
+        stats = device.shutdown()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if args.stats_json:
+        print(json.dumps(asdict(stats)), flush=True)
+    if device.error is not None:
+        print(f"pvitune: control loop failed: {device.error}", file=sys.stderr)
+        return 1
+    return 0

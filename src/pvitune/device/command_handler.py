@@ -1,0 +1,113 @@
+"""The device's answers to `cmd/<name>`: parse, validate, decide, and post to the controller — never half-apply.
+
+Runs on Zenoh's query threads, serialised by a lock; it only posts requests (`Controller.apply`, `set_mode`,
+`estop`), which the control thread picks up at the start of its next tick.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+from ..control.config import ConfigError, config_from_dict, merge
+from ..control.controller import Controller, ModeError, mode_problem
+from ..link.codec import ProtocolError, decode
+from ..link.messages import COMMANDS, SetConfig, SetMode, SimRequest, ok_reply, refusal
+from .backend import Backend
+
+log = logging.getLogger("pvitune.device")
+
+EmitEvent = Callable[[str, dict[str, Any]], None]
+SIM_FIELDS = ("activity", "intent", "speed")
+
+
+class CommandHandler:
+    """Owns the accepted config (dict and version) and the requested mode; `handle` answers one command."""
+
+    def __init__(self, controller: Controller, backend: Backend, config: dict[str, Any], emit: EmitEvent) -> None:
+        self.controller = controller
+        self.backend = backend
+        self.config = config
+        """The whole accepted config, normalised (`ControllerConfig.to_dict()`)."""
+        self.version = controller.version
+        self.mode_requested = controller.mode
+        self._emit = emit
+        self._lock = threading.Lock()
+
+    def config_message(self) -> dict[str, Any]:
+        with self._lock:
+            return {"version": self.version, "config": self.config}
+
+    def handle(self, name: str, payload: bytes | None) -> dict[str, Any]:
+        """The reply to `cmd/<name>` with `payload`; never raises (a bug becomes an ok:false reply)."""
+        try:
+            with self._lock:
+                if name == "estop":
+                    return self._estop()  # never refused, whatever the payload: safety first
+                if name not in COMMANDS:
+                    return refusal(f"unknown command {name!r}; commands are {', '.join(COMMANDS)}",
+                                   {"command": "is not known"})
+                message = decode(payload, empty_ok=True)
+                return getattr(self, f"_{name}")(message)
+        except ProtocolError as exc:
+            return refusal(exc.error, exc.fields)
+        except Exception as exc:  # noqa: BLE001 - every request gets exactly one reply
+            log.exception("command %s failed", name)
+            return refusal(f"internal error while handling {name}: {exc}")
+
+    def _estop(self) -> dict[str, Any]:
+        self.controller.estop()
+        self.mode_requested = "off"
+        self._emit("estop", {})
+        return ok_reply(mode="off", estopped=True)
+
+    def _ping(self, _message: dict[str, Any]) -> dict[str, Any]:
+        return ok_reply(t=time.time())
+
+    def _set_config(self, message: dict[str, Any]) -> dict[str, Any]:
+        request = SetConfig.parse(message)
+        candidate = merge(self.config, request.config)
+        try:
+            cfg = config_from_dict(candidate)
+        except ConfigError as exc:
+            return refusal(f"config refused: {exc}", exc.fields)
+        problem = mode_problem(self.mode_requested, cfg)
+        if problem:
+            field = "phase" if "phase" in problem else "emg"
+            return refusal(f"config refused: mode {self.mode_requested} is requested and {problem}; "
+                           "set_mode passive first", {field: problem})
+        if request.expected_version is not None and request.expected_version != self.version:
+            return refusal(f"stale expected_version: the device is at version {self.version}, not "
+                           f"{request.expected_version}; fetch the config and retry",
+                           {"expected_version": f"is {request.expected_version}, device is at {self.version}"})
+        self.version += 1
+        self.controller.apply(cfg, self.version)
+        self.config = cfg.to_dict()
+        self._emit("config_applied", {"version": self.version, "changed": sorted(request.config)})
+        return ok_reply(version=self.version)
+
+    def _set_mode(self, message: dict[str, Any]) -> dict[str, Any]:
+        request = SetMode.parse(message)
+        try:
+            self.controller.set_mode(request.mode)
+        except ModeError as exc:
+            return refusal(f"mode {request.mode} refused: {exc}", {"mode": str(exc)})
+        self.mode_requested = request.mode
+        return ok_reply(mode=request.mode)
+
+    def _sim(self, message: dict[str, Any]) -> dict[str, Any]:
+        if self.backend.sim_state() is None:
+            return refusal(f"the {self.backend.name} backend has no virtual patient; sim needs --backend sim",
+                           {"command": f"not available on the {self.backend.name} backend"})
+        request = SimRequest.parse(message)
+        try:
+            state = self.backend.handle_sim(request)
+        except ValueError as exc:
+            text = str(exc)
+            field = next((f for f in SIM_FIELDS if text.startswith(f)), "sim")
+            return refusal(f"sim refused: {text}", {field: text.split(": ", 1)[-1]})
+        self._emit("sim_changed", state)
+        return ok_reply(**state)

@@ -1,0 +1,190 @@
+"""The device's Zenoh side (wire contract v1): telemetry publisher thread, status/events monitor thread,
+`status`/`config`/`cmd/**` queryables and the liveliness token. Nothing here runs on the control thread."""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import zenoh
+
+from ..control.telemetry import FAULT_NAMES, FIELD_INDEX, fault_names
+from ..link import keys
+from ..link.codec import ENCODING, encode, encode_telemetry
+from ..link.messages import Event
+from .command_handler import CommandHandler
+from .handoff import TelemetryHandoff
+
+log = logging.getLogger("pvitune.device")
+
+STATUS_PERIOD_S = 1.0
+MONITOR_PERIOD_S = 0.05
+"""Status on change and events are checked at 20 Hz: faults that flicker every tick do not flood the link."""
+FAULT_HOLD_S = 0.5
+"""A fault counts as active until it has not been seen for this long."""
+_FAULTS = FIELD_INDEX["faults"]
+_MODE = FIELD_INDEX["mode"]
+_VERSION = FIELD_INDEX["config_version"]
+
+
+class FaultTracker:
+    """Fault bits seen by the control loop, held for FAULT_HOLD_S, as transitions (for events)."""
+
+    def __init__(self) -> None:
+        self._last_seen: dict[int, float] = {}
+        self.active = 0
+
+    def update(self, seen_mask: int, now: float) -> tuple[list[str], list[str]]:
+        """Fold in the bits seen since the last call; returns (raised, cleared) fault names."""
+        for bit in FAULT_NAMES:
+            if seen_mask & bit:
+                self._last_seen[bit] = now
+        active = 0
+        for bit, t in self._last_seen.items():
+            if now - t <= FAULT_HOLD_S:
+                active |= bit
+        raised, cleared = fault_names(active & ~self.active), fault_names(self.active & ~active)
+        self.active = active
+        return raised, cleared
+
+
+class DeviceNode:
+    """Publishes what the control loop hands over and answers queries, on its own threads.
+
+    `status_source()` builds the status dict (called on the monitor thread and on query threads);
+    `loop_state()` returns (last telemetry record or None, fault bits seen since the previous call).
+    """
+
+    def __init__(self, session: zenoh.Session, device_id: str, handoff: TelemetryHandoff,
+                 commands: CommandHandler, status_source: Callable[[list[str], int], dict[str, Any]],
+                 loop_state: Callable[[], tuple[tuple | None, int]], express: bool = True) -> None:
+        self.session = session
+        self.device_id = device_id
+        self.handoff = handoff
+        self.commands = commands
+        self._status_source = status_source
+        self._loop_state = loop_state
+        self._events: queue.SimpleQueue[Event] = queue.SimpleQueue()
+        self._faults = FaultTracker()
+        self._stop = threading.Event()
+        self.published = 0
+        self._telemetry_pub = session.declare_publisher(
+            keys.telemetry(device_id), encoding=ENCODING, congestion_control=zenoh.CongestionControl.DROP,
+            priority=zenoh.Priority.DATA, express=express)
+        self._status_pub = session.declare_publisher(
+            keys.status(device_id), encoding=ENCODING, congestion_control=zenoh.CongestionControl.DROP,
+            priority=zenoh.Priority.INTERACTIVE_HIGH)
+        self._events_pub = session.declare_publisher(
+            keys.events(device_id), encoding=ENCODING, congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.INTERACTIVE_HIGH)
+        self._queryables = [
+            session.declare_queryable(keys.status(device_id), self._answer_status),
+            session.declare_queryable(keys.config(device_id), self._answer_config),
+            session.declare_queryable(f"{keys.PREFIX}/{device_id}/cmd/**", self._answer_command),
+        ]
+        self._token = session.liveliness().declare_token(keys.alive(device_id))
+        self._threads = [threading.Thread(target=self._publish_telemetry, name="pvitune-telemetry", daemon=True),
+                         threading.Thread(target=self._monitor, name="pvitune-monitor", daemon=True)]
+        for thread in self._threads:
+            thread.start()
+
+    # ---- called from anywhere ----
+    def emit(self, kind: str, data: dict[str, Any]) -> None:
+        """Queue an event; the monitor thread publishes it."""
+        self._events.put(Event(kind, time.time(), data))
+
+    def status(self) -> dict[str, Any]:
+        return self._status_source(fault_names(self._faults.active), self._faults.active)
+
+    def stop(self, timeout_s: float = 1.0) -> None:
+        """Flush what is queued, publish a last status, withdraw the token and the queryables."""
+        self._stop.set()
+        for thread in self._threads:
+            thread.join(timeout_s)
+        try:
+            self._status_pub.put(encode(self.status()))
+            self._token.undeclare()
+            for q in self._queryables:
+                q.undeclare()
+        except zenoh.ZError as exc:
+            log.warning("while withdrawing from the network: %s", exc)
+
+    # ---- threads ----
+    def _publish_telemetry(self) -> None:
+        put = self._telemetry_pub.put
+        while True:
+            batch = self.handoff.take_all(0.1)
+            for t_unix, record in batch:
+                put(encode_telemetry(record, {"t_unix": t_unix}))
+            self.published += len(batch)
+            if not batch and self._stop.is_set():
+                return
+
+    def _monitor(self) -> None:
+        last_key: tuple | None = None
+        last_status = 0.0
+        last_dropped = 0
+        while not self._stop.wait(MONITOR_PERIOD_S):
+            now = time.monotonic()
+            record, seen = self._loop_state()
+            raised, cleared = self._faults.update(seen, now)
+            for name in raised:
+                self.emit("fault", {"fault": name})
+            for name in cleared:
+                self.emit("fault_cleared", {"fault": name})
+            if record is not None:
+                c = self.commands.controller
+                key = (record[_MODE], c.mode, c.estopped, record[_VERSION])
+                if last_key is not None and key[:3] != last_key[:3]:
+                    self.emit("mode_changed", {"mode": key[0], "mode_requested": key[1], "estopped": key[2],
+                                               "previous": last_key[0]})
+                changed = key != last_key or raised or cleared
+                last_key = key
+            else:
+                changed = False
+            dropped = self.handoff.dropped
+            if dropped != last_dropped:
+                self.emit("telemetry_dropped", {"dropped": dropped})
+                last_dropped = dropped
+            self._flush_events()
+            if changed or now - last_status >= STATUS_PERIOD_S:
+                self._status_pub.put(encode(self.status()))
+                last_status = now
+        self._flush_events()
+
+    def _flush_events(self) -> None:
+        while True:
+            try:
+                event = self._events.get_nowait()
+            except queue.Empty:
+                return
+            self._events_pub.put(encode(event.to_message()))
+
+    # ---- queryables (Zenoh's threads): exactly one reply each ----
+    def _answer_status(self, query: zenoh.Query) -> None:
+        self._reply(query, keys.status(self.device_id), self.status)
+
+    def _answer_config(self, query: zenoh.Query) -> None:
+        self._reply(query, keys.config(self.device_id), self.commands.config_message)
+
+    def _answer_command(self, query: zenoh.Query) -> None:
+        name = keys.command_name_of(str(query.key_expr))
+        payload = query.payload.to_bytes() if query.payload is not None else None
+        self._reply(query, query.key_expr, lambda: self.commands.handle(name, payload))
+
+    @staticmethod
+    def _reply(query: zenoh.Query, key: Any, build: Callable[[], dict[str, Any]]) -> None:
+        with query:
+            try:
+                body = encode(build())
+            except Exception as exc:  # noqa: BLE001 - still answer
+                log.exception("building a reply failed")
+                body = encode({"ok": False, "error": f"internal error: {exc}", "fields": {}})
+            try:
+                query.reply(key, body, encoding=ENCODING)
+            except zenoh.ZError as exc:
+                log.warning("could not reply to %s: %s", query.key_expr, exc)

@@ -1,0 +1,52 @@
+"""`--profile FILE`: the controller config the device starts with.
+
+A `pvitune/profile/v1` document (has `schema:`) is read by `pvitune.profiles`; any other YAML is taken as a
+controller config, either under `config:` or at the top level, merged onto the default config so it may be partial.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ..control.config import ConfigError, config_from_dict, merge
+from ..defaults import DEFAULT_BODY_MASS_KG, default_config_dict
+
+
+class ProfileLoadError(ValueError):
+    """The file cannot give a valid config; the message names the file and the first problem, `fields` all."""
+
+    def __init__(self, message: str, fields: dict[str, str] | None = None) -> None:
+        super().__init__(message)
+        self.fields = dict(fields or {})
+
+
+def load_config(path: str | Path) -> dict[str, Any]:
+    """The complete, validated and normalised config dict in `path`."""
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ProfileLoadError(f"{path}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise ProfileLoadError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(document, dict):
+        raise ProfileLoadError(f"{path}: expected a mapping (a profile or a controller config)")
+    if "schema" in document:
+        from ..profiles import ProfileError, config_dict, load_profile
+
+        try:
+            return config_dict(load_profile(path))
+        except ProfileError as exc:
+            raise ProfileLoadError(str(exc), exc.fields) from None
+    partial = document.get("config", document)
+    if not isinstance(partial, dict):
+        raise ProfileLoadError(f"{path}: config: must be a mapping")
+    mass = partial.get("body_mass_kg", DEFAULT_BODY_MASS_KG)
+    base = default_config_dict(mass if isinstance(mass, (int, float)) else DEFAULT_BODY_MASS_KG)
+    try:
+        return config_from_dict(merge(base, partial)).to_dict()
+    except ConfigError as exc:
+        raise ProfileLoadError(f"{path}: {exc}", exc.fields) from None

@@ -1,0 +1,211 @@
+"""The device process: backend + controller on the real-time thread, the Zenoh node on its own threads.
+
+The control thread does read -> tick -> write -> hand-off and nothing else. Stopping fades the torque to zero
+over FADE_S on the control thread itself, then closes the backend; the session is closed under a deadline.
+"""
+
+from __future__ import annotations
+
+import logging
+import secrets
+import sys
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .. import __version__
+from ..control.config import config_from_dict
+from ..control.controller import Controller
+from ..control.telemetry import FAULT_ANKLE, FIELD_INDEX
+from ..defaults import default_config_dict
+from ..link import keys
+from ..link.messages import LoopStats, Status, TelemetryCounters
+from ..link.session import LEASE_MS, close_session, open_session
+from .backend import Backend
+from .command_handler import CommandHandler
+from .handoff import TelemetryHandoff
+from .loop_stats import LoopStatsRecorder
+from .node import DeviceNode
+from .rt_loop import SPIN_S, RealtimeLoop
+
+log = logging.getLogger("pvitune.device")
+
+FADE_S = 0.2
+"""Torque (and the impedance gains sent with it) ramps from full to zero over this long when stopping."""
+SWITCH_INTERVAL_S = 0.0005
+"""GIL hand-over interval: the control thread waits at most this long for another Python thread."""
+STATUS_WINDOW_S = 10.0
+STATS_REFRESH_S = 1.0
+SESSION_CLOSE_S = 2.0
+_F = FIELD_INDEX
+_MODE, _FAULTS = FIELD_INDEX["mode"], FIELD_INDEX["faults"]
+
+
+@dataclass
+class DeviceOptions:
+    """Everything `pvitune device` is told on its command line."""
+
+    backend: str = "sim"
+    device_id: str = keys.DEFAULT_DEVICE_ID
+    listen: list[str] = field(default_factory=lambda: [keys.DEFAULT_ENDPOINT])
+    connect: list[str] = field(default_factory=list)
+    rate_hz: float = 220.0
+    profile: Path | None = None
+    duration_s: float | None = None
+    seed: int = 0
+    """Virtual patient seed (sim backend)."""
+    osl_config: Path | None = None
+    """YAML settings of the OSL backend (osl backend; see docs/device.md)."""
+    spin_s: float = SPIN_S
+    lease_ms: int = LEASE_MS
+
+
+def make_backend(options: DeviceOptions, body_mass_kg: float) -> Backend:
+    if options.backend == "sim":
+        from .sim_backend import SimBackend
+
+        return SimBackend(options.rate_hz, body_mass_kg, seed=options.seed)
+    if options.backend == "osl":
+        from .osl_backend import OslBackend, load_osl_settings
+
+        return OslBackend(load_osl_settings(options.osl_config), options.rate_hz)
+    raise ValueError(f"backend must be sim or osl, not {options.backend!r}")
+
+
+class DeviceRuntime:
+    """One running device. `start()`, later `request_stop()`, then `shutdown()` returns the final loop stats."""
+
+    def __init__(self, options: DeviceOptions, config: dict[str, Any] | None = None) -> None:
+        self.options = options
+        keys.check_device_id(options.device_id)
+        cfg = config_from_dict(config if config is not None else default_config_dict())
+        self.instance = secrets.token_hex(6)
+        self.started = time.monotonic()
+        self.backend = make_backend(options, cfg.body_mass_kg)
+        try:
+            mode = "passive" if self.backend.can_walk else "off"
+            self.controller = Controller(cfg, options.rate_hz, mode=mode, version=1)
+            window = 1 << 16
+            if options.duration_s:
+                window = max(window, int(options.duration_s * options.rate_hz * 1.1) + 16)
+            self.stats = LoopStatsRecorder(options.rate_hz, window)
+            self.loop = RealtimeLoop(options.rate_hz, self._step, self.stats, options.spin_s)
+            self.handoff = TelemetryHandoff()
+            self.last_record: tuple | None = None
+            self._faults_seen = 0
+            self._stopping = threading.Event()
+            self._loop_stop = threading.Event()
+            self._fade_t0: float | None = None
+            self._summary: tuple[float, LoopStats] | None = None
+            self.error: BaseException | None = None
+            self.session = open_session(options.listen, options.connect, options.lease_ms)
+        except BaseException:
+            self.backend.close()
+            raise
+        self.commands = CommandHandler(self.controller, self.backend, cfg.to_dict(), self._emit)
+        self.node = DeviceNode(self.session, options.device_id, self.handoff, self.commands, self._status,
+                               self._take_loop_state)
+        self._thread = threading.Thread(target=self._control, name="pvitune-control", daemon=True)
+
+    # ---- control thread ----
+    def _step(self, start: float) -> None:
+        t_unix = time.time()
+        backend = self.backend
+        sample = backend.read()
+        clock = backend.clock
+        torque, record = self.controller.tick(sample, clock() if clock is not None else None)
+        k, b = record[_F["stiffness_nm_per_deg"]], record[_F["damping_nms_per_deg"]]
+        if record[_MODE] == "off" or record[_FAULTS] & FAULT_ANKLE:
+            k = b = 0.0  # off, estop or no ankle data: no impedance either
+        if self._stopping.is_set():
+            if self._fade_t0 is None:
+                self._fade_t0 = start
+            scale = 1.0 - (start - self._fade_t0) / FADE_S
+            if scale <= 0.0:
+                scale = 0.0
+                self._loop_stop.set()
+            torque, k, b = torque * scale, k * scale, b * scale
+        backend.write_torque(torque, k, b)
+        self._faults_seen |= record[_FAULTS]
+        self.last_record = record
+        self.handoff.put((t_unix, record))
+
+    def _control(self) -> None:
+        try:
+            self.loop.run(self._loop_stop)
+        except BaseException as exc:  # noqa: BLE001 - report, then leave the hardware safe
+            self.error = exc
+            log.exception("control loop failed")
+            self._stopping.set()
+            try:
+                self.backend.write_torque(0.0, 0.0, 0.0)
+            except Exception:  # noqa: BLE001
+                log.exception("could not zero the torque")
+        finally:
+            try:
+                self.backend.close()
+            except Exception:  # noqa: BLE001
+                log.exception("backend close failed")
+
+    # ---- node callbacks (other threads) ----
+    def _emit(self, kind: str, data: dict[str, Any]) -> None:
+        self.node.emit(kind, data)
+
+    def _take_loop_state(self) -> tuple[tuple | None, int]:
+        seen, self._faults_seen = self._faults_seen, 0
+        return self.last_record, seen
+
+    def _loop_summary(self) -> LoopStats:
+        now = time.monotonic()
+        if self._summary is None or now - self._summary[0] >= STATS_REFRESH_S:
+            last = int(STATUS_WINDOW_S * self.options.rate_hz)
+            self._summary = (now, self.stats.summary(last))
+        return self._summary[1]
+
+    def _status(self, faults: list[str], fault_mask: int) -> dict[str, Any]:
+        record, c = self.last_record, self.controller
+        status = Status(
+            t=time.time(), device_id=self.options.device_id, instance=self.instance, backend=self.backend.name,
+            can_walk=self.backend.can_walk, mode=record[_F["mode"]] if record else c.mode,
+            mode_requested=self.commands.mode_requested, estopped=c.estopped,
+            config_version=record[_F["config_version"]] if record else c.version, faults=faults,
+            fault_mask=fault_mask, uptime_s=round(time.monotonic() - self.started, 3), rate_hz=self.options.rate_hz,
+            loop=self._loop_summary(), window_s=round(min(STATUS_WINDOW_S, self.stats.window_s()), 3),
+            telemetry=TelemetryCounters(self.node.published if hasattr(self, "node") else 0, self.handoff.dropped),
+            sim=self.backend.sim_state(), software=f"pvitune {__version__}")
+        return asdict(status)
+
+    # ---- lifecycle ----
+    def start(self) -> None:
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
+        self._thread.start()
+        self._emit("started", {"instance": self.instance, "backend": self.backend.name,
+                               "mode": self.controller.mode})
+        log.info("device %s (%s backend) at %g Hz, listening on %s%s", self.options.device_id, self.backend.name,
+                 self.options.rate_hz, ", ".join(self.options.listen) or "nothing",
+                 f", connecting to {', '.join(self.options.connect)}" if self.options.connect else "")
+
+    def request_stop(self, reason: str) -> None:
+        """Begin the fade to zero torque (idempotent; safe from a signal handler's thread)."""
+        if not self._stopping.is_set():
+            self._stopping.set()
+            self._emit("stopping", {"reason": reason})
+
+    @property
+    def stopping(self) -> threading.Event:
+        return self._stopping
+
+    def shutdown(self) -> LoopStats:
+        """Wait for the fade, stop the node, close the session under a deadline; the whole run's loop stats."""
+        self.request_stop("shutdown")
+        self._thread.join(FADE_S + 1.0)
+        if self._thread.is_alive():
+            log.error("control thread did not stop; closing anyway")
+            self._loop_stop.set()
+            self._thread.join(0.5)
+        self.node.stop()
+        if not close_session(self.session, SESSION_CLOSE_S):
+            log.warning("Zenoh session did not close within %.1f s", SESSION_CLOSE_S)
+        return self.stats.summary()

@@ -1,0 +1,65 @@
+"""The virtual patient as a backend. Lockstep: each `write_torque` advances the patient by one period, so the
+simulated clock follows the loop's; a late tick delays the patient rather than making its data stale."""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+from ..control.controller import SensorSample
+from ..link.messages import SimRequest
+
+SIM_REPLY_TIMEOUT_S = 1.0
+
+
+class SimBackend:
+    name = "sim"
+    can_walk = True
+    clock = None
+
+    def __init__(self, rate_hz: float, body_mass_kg: float, seed: int = 0, band: str = "Slow") -> None:
+        from ..sim import VirtualPatient  # the simulator is only needed by this backend
+
+        self.patient = VirtualPatient(rate_hz=rate_hz, seed=seed, band=band, body_mass_kg=body_mass_kg)
+        self._request: tuple[SimRequest, threading.Event, list] | None = None
+        self._lock = threading.Lock()
+
+    def read(self) -> SensorSample:
+        if self._request is not None:
+            self._apply_request()
+        return self.patient.read()
+
+    def write_torque(self, torque_nm: float, stiffness_nm_per_deg: float = 0.0,
+                     damping_nms_per_deg: float = 0.0) -> None:
+        self.patient.write_torque(torque_nm, stiffness_nm_per_deg, damping_nms_per_deg)
+
+    def close(self) -> None:
+        self.patient.close()
+
+    def sim_state(self) -> dict[str, Any]:
+        p = self.patient
+        return {"activity": p.activity, "intent": p.intent, "speed": p.speed}
+
+    def handle_sim(self, request: SimRequest) -> dict[str, Any]:
+        """Apply `request` on the control thread between two ticks (the patient is not thread-safe) and wait for
+        it; ValueError `"<field>: <problem>"` if the patient refused it (then nothing changed)."""
+        with self._lock:  # one request at a time
+            done = threading.Event()
+            outcome: list = []
+            self._request = (request, done, outcome)
+            if not done.wait(SIM_REPLY_TIMEOUT_S):
+                self._request = None
+                raise TimeoutError("the control loop did not pick up the sim request")
+            if isinstance(outcome[0], Exception):
+                raise outcome[0]
+            return outcome[0]
+
+    def _apply_request(self) -> None:
+        request, done, outcome = self._request
+        self._request = None
+        try:
+            self.patient.set_activity(request.activity, request.intent, request.speed)
+            outcome.append(self.sim_state())
+        except ValueError as exc:
+            outcome.append(exc)
+        done.set()
