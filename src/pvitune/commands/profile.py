@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..profiles import Profile
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -23,7 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     show.set_defaults(run=_show)
 
 
-def _load(path: Path):  # -> Profile | None (after printing the problems)
+def _load(path: Path) -> Profile | None:
+    """The profile, or None after printing its problems one per line."""
     from ..cli import CommandError
     from ..profiles import ProfileError, load_profile
 

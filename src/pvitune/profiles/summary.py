@@ -2,25 +2,29 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 from .migrations import CURRENT_SCHEMA
 from .model import Profile
 
-_PHASE_QUALITY = (("strides", "{} strides"), ("mean_error_pct", "mean error {:.2f} %"),
-                  ("max_error_pct", "max {:.1f} %"), ("cv_mean_error_pct", "cross-validated {:.2f} %"),
-                  ("cv_max_error_pct", "max {:.1f} %"), ("reversal_fraction", "reversal {:.1%}"))
+_PHASE_QUALITY: dict[str, Callable[[Any], str]] = {
+    "strides": lambda v: f"{v} strides",
+    "mean_error_pct": lambda v: f"mean error {v:.2f} %",
+    "max_error_pct": lambda v: f"max {v:.1f} %",
+    "cv_mean_error_pct": lambda v: f"cross-validated {v:.2f} %",
+    "cv_max_error_pct": lambda v: f"max {v:.1f} %",
+    "reversal_fraction": lambda v: f"phi reversal {100 * v:.1f} % of a turn",
+}
 
 
-def _figures(quality: Any, known: tuple[tuple[str, str], ...] = ()) -> str:
+def _figures(quality: Any, known: dict[str, Callable[[Any], str]] | None = None) -> str:
     """Quality figures: the known ones in words, any others as `name value`."""
     if not isinstance(quality, dict) or not quality:
         return "no quality figures recorded"
-    formats = dict(known)
     parts = []
     for key, value in quality.items():
         try:
-            parts.append(formats[key].format(value) if key in formats else f"{key} {value:g}")
+            parts.append(known[key](value) if known and key in known else f"{key} {value:g}")
         except (TypeError, ValueError):
             parts.append(f"{key} {value}")
     return ", ".join(parts)
