@@ -102,8 +102,7 @@ calibration_steps:
     rest_s: 10.0
   cocontraction:
     walk_s: 30.0
-    u_p_threshold: 0.5
-    u_d_threshold: 0.5
+    threshold: 0.5
 history:
 - at: '2025-03-12T09:00:00Z'
   event: calibration

@@ -62,12 +62,14 @@ def test_value_in_a_wrapped_list_points_at_its_own_line(example_text):
 def test_wrong_types_are_named_with_their_lines(minimal):
     minimal["user"]["body_mass_kg"] = "seventy"
     minimal["revision"] = "three"
+    minimal["controller"] = {"passive": {"stiffness": float("inf")}}
     minimal["device"] = {"id": "osl-1", "endpoints": "tcp/127.0.0.1:7447"}
     minimal["notes"] = ["a", "list"]
     text = yaml.safe_dump(minimal, sort_keys=False)
     got = problems(text)
     assert got["user.body_mass_kg"] == (line_of(text, "body_mass_kg"), "must be a finite number")
     assert got["revision"][1] == "must be a whole number, not text"
+    assert got["controller.passive.stiffness"] == (line_of(text, "stiffness: .inf"), "must be a finite number")
     assert got["device.endpoints"][0] == line_of(text, "endpoints")
     assert "must be text, not a list" in got["notes"][1]
 
@@ -82,7 +84,7 @@ def test_out_of_range_values_across_sections(minimal):
     minimal["user"]["body_mass_kg"] = 5
     minimal["controller"] = {"limits": {"torque_nm": 500}}
     minimal["calibration_steps"] = {"phase": {"strides_min": 4, "strides_max": 12.5},
-                                    "mva": {"contractions": 0}, "cocontraction": {"u_p_threshold": 1.5}}
+                                    "mva": {"contractions": 0}, "cocontraction": {"threshold": 1.5}}
     text = yaml.safe_dump(minimal, sort_keys=False)
     got = {k: v[1] for k, v in problems(text).items()}
     assert got == {
@@ -91,7 +93,7 @@ def test_out_of_range_values_across_sections(minimal):
         "calibration_steps.phase.strides_min": "must be >= 10",
         "calibration_steps.phase.strides_max": "must be a whole number, not 12.5",
         "calibration_steps.mva.contractions": "must be >= 1",
-        "calibration_steps.cocontraction.u_p_threshold": "must be <= 0.95",
+        "calibration_steps.cocontraction.threshold": "must be <= 0.95",
     }
 
 
@@ -154,7 +156,7 @@ def test_calibration_sections_are_checked_by_the_controller_rules(example_text):
 
 
 def test_ids_and_endpoints(minimal):
-    minimal["user"]["id"] = "Alice Smith"
+    minimal["user"]["id"] = "alice\n"  # a trailing newline must not slip through the pattern
     minimal["device"] = {"id": "OSL_1", "endpoints": ["tcp/127.0.0.1:99999", "carrier-pigeon"]}
     got = {k: v[1] for k, v in problems(yaml.safe_dump(minimal)).items()}
     assert "is not a user id" in got["user.id"]

@@ -58,9 +58,8 @@ class CocontractionSteps:
     """The co-contraction wizard: a passive walk, then the mean slopes where one muscle dominates (paper: 0.5)."""
 
     walk_s: float = _setting(30.0, 5.0, 600.0, "s")
-    u_p_threshold: float = _setting(0.5, 0.05, 0.95, "of MVA")
-    """m_GAS uses samples with u_p above and u_d below their thresholds; m_TA the reverse."""
-    u_d_threshold: float = _setting(0.5, 0.05, 0.95, "of MVA")
+    threshold: float = _setting(0.5, 0.05, 0.95, "of MVA")
+    """m_GAS uses samples with u_p above and u_d below it, m_TA the reverse (`cocontraction_slopes(threshold=)`)."""
 
 
 @dataclass(frozen=True)

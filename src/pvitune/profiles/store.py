@@ -50,7 +50,12 @@ def dump_profile(profile: Profile) -> str:
 
 def check(profile: Profile, source: str = "<profile>") -> Profile:
     """`profile` as it would be read back after a save; ProfileError (field paths) if it would be refused."""
-    doc, _ = read_yaml(dump_profile(profile), source)
+    return _read_back(dump_profile(profile), source)
+
+
+def _read_back(text: str, source: str) -> Profile:
+    """Parse what is about to be written, with the reader's rules (no line numbers: they are not the user's)."""
+    doc, _ = read_yaml(text, source)
     return profile_from_document(doc, source)
 
 
@@ -157,7 +162,7 @@ def _remove_dead_temporaries(path: Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def _write_atomically(path: Path, data: bytes, keep_backups: int) -> None:
+def _write_atomically(path: Path, data: bytes, backup: bool, keep_backups: int) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
@@ -165,7 +170,7 @@ def _write_atomically(path: Path, data: bytes, keep_backups: int) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, 0o644)
-        if path.exists():
+        if backup:
             _backup(path)
         os.replace(tmp, path)
     except BaseException:
@@ -190,10 +195,10 @@ def save_profile(path: str | os.PathLike, profile: Profile, *, force: bool = Fal
             _refuse_stale(path, profile, on_disk)
         saved = replace(profile, revision=max(profile.revision, _revision_of(on_disk)) + 1, migrated_from=None)
         text = dump_profile(saved)
-        check(saved, str(path))
+        _read_back(text, str(path))
         data = text.encode("utf-8")
         _remove_dead_temporaries(path)
-        _write_atomically(path, data, keep_backups)
+        _write_atomically(path, data, on_disk is not None, keep_backups)
     return replace(saved, loaded_digest=file_digest(data))
 
 
@@ -224,7 +229,7 @@ class ProfileStore:
 
     def path(self, user_id: str) -> Path:
         """The file of `user_id`; ValueError for an id that is not `[a-z0-9][a-z0-9-]{0,31}`."""
-        if not isinstance(user_id, str) or not USER_ID.match(user_id):
+        if not isinstance(user_id, str) or not USER_ID.fullmatch(user_id):
             raise ValueError(f"user id {user_id!r}: 1 to 32 of a-z, 0-9 and '-', starting with a letter or digit")
         return self.directory / f"{user_id}.yaml"
 

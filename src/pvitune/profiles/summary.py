@@ -68,7 +68,7 @@ def summarize(profile: Profile, source: str | None = None) -> str:
     row("wizards", f"phase {s.phase.strides_min}-{s.phase.strides_max} strides (heel {s.phase.heel_threshold:g}); "
                    f"MVA {s.mva.contractions} x {s.mva.contract_s:g} s contract / {s.mva.relax_s:g} s relax after "
                    f"{s.mva.rest_s:g} s rest; co-contraction {s.cocontraction.walk_s:g} s walk "
-                   f"(u_p {s.cocontraction.u_p_threshold:g}, u_d {s.cocontraction.u_d_threshold:g})")
+                   f"(threshold {s.cocontraction.threshold:g})")
     if profile.notes.strip():
         note_lines = profile.notes.strip().splitlines()
         row("notes", note_lines[0] + (f" (+{len(note_lines) - 1} more lines)" if len(note_lines) > 1 else ""))

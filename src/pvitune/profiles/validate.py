@@ -79,7 +79,7 @@ class _Reader:
         if not isinstance(value, str):
             self.add(p, f"must be text, not {_kind(value)} ({value!r}); put it in quotes")
             return None
-        if pattern is not None and not pattern.match(value):
+        if pattern is not None and not pattern.fullmatch(value):
             self.add(p, f"{value!r} {rule}")
             return None
         return value
@@ -91,7 +91,8 @@ class _Reader:
             return default
         v = d[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            self.add(p, f"must be a {'whole' if whole else 'finite'} number, not {_kind(v)}")
+            got = repr(v) if isinstance(v, float) else _kind(v)
+            self.add(p, f"must be a {'whole' if whole else 'finite'} number, not {got}")
             return default
         if whole and not isinstance(v, int):
             self.add(p, f"must be a whole number, not {v!r}")
@@ -131,10 +132,10 @@ def _user(r: _Reader, value: Any) -> User | None:
 
 def endpoint_problem(endpoint: str) -> str | None:
     """Why `endpoint` is not a Zenoh endpoint this project uses (`tcp/host:port`, ...), or None."""
-    m = _IP_ENDPOINT.match(endpoint)
+    m = _IP_ENDPOINT.fullmatch(endpoint)
     if m:
         return None if 1 <= int(m.group(3)) <= 65535 else "port must be 1..65535"
-    if _UNIX_ENDPOINT.match(endpoint):
+    if _UNIX_ENDPOINT.fullmatch(endpoint):
         return None
     return "is not a Zenoh endpoint such as tcp/127.0.0.1:7447 (protocols: tcp, udp, tls, quic, ws, unixsock-stream)"
 
