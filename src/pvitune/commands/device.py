@@ -22,8 +22,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                               description=__doc__)
     p.add_argument("--backend", choices=("sim", "osl"), default="sim",
                    help="sim: the virtual patient (default); osl: the Open-Source Leg via opensourceleg")
-    p.add_argument("--id", dest="device_id", default=DEFAULT_DEVICE_ID, metavar="ID",
-                   help=f"device id [a-z0-9-]{{1,32}}, the key prefix pvitune/<id>/ (default {DEFAULT_DEVICE_ID})")
+    p.add_argument("--id", dest="device_id", metavar="ID",
+                   help=f"device id [a-z0-9-]{{1,32}}, the key prefix pvitune/<id>/ (default: {DEFAULT_DEVICE_ID} "
+                        "for the sim backend, osl for the osl backend)")
     p.add_argument("--listen", action="append", metavar="ENDPOINT",
                    help=f"Zenoh endpoint to listen on, repeatable (default {DEFAULT_ENDPOINT})")
     p.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
@@ -41,10 +42,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _options(args: argparse.Namespace):
-    from ..link.keys import DEFAULT_ENDPOINT, check_device_id
     from ..device.rt_loop import MAX_RATE_HZ
     from ..device.runtime import DeviceOptions
+    from ..link.keys import DEFAULT_DEVICE_ID, DEFAULT_ENDPOINT, check_device_id
 
+    if args.device_id is None:
+        args.device_id = DEFAULT_DEVICE_ID if args.backend == "sim" else args.backend
     try:
         check_device_id(args.device_id)
     except ValueError as exc:

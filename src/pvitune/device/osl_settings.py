@@ -1,0 +1,182 @@
+"""Settings of the OSL backend (`--osl-config FILE`, YAML): which devices, ports, channels, signs and scales.
+
+Every field has a default matching a stock OSL ankle (Dephy actpack on /dev/ttyACM0, Lord Microstrain IMU on
+/dev/ttyUSB0, ADS131M0x ADC on SPI 0.0); a bad field is refused with its path (`imu.angle: must be one of ...`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .backend import BackendError
+
+IMU_ANGLES = ("roll", "pitch", "yaw")
+IMU_RATES = ("vel_x", "vel_y", "vel_z")
+
+
+@dataclass(frozen=True)
+class ActuatorSettings:
+    port: str = "/dev/ttyACM0"
+    firmware_version: str = "7.2.0"
+    frequency: int = 500
+    """Actpack streaming rate, Hz (>= the control rate)."""
+    lib_file: str = ""
+    """Local path of Dephy's precompiled C library. Required on hardware: flexsea would otherwise download it."""
+    max_current_ma: float = 8000.0
+    """Motor current commands are clamped to +-this (after the controller's own torque limit)."""
+    kp: int = 40
+    ki: int = 400
+    kd: int = 0
+    ff: int = 128
+    """Current-loop gains (the SDK's defaults)."""
+
+
+@dataclass(frozen=True)
+class ImuSettings:
+    port: str = "/dev/ttyUSB0"
+    frequency: int = 200
+    angle: str = "pitch"
+    """Euler angle of the shank IMU that is the sagittal tibia angle (rad on the sensor)."""
+    rate: str = "vel_y"
+    """Angular rate about the same axis (rad/s)."""
+    sign: float = 1.0
+    """+1 or -1 so that the tibia angle is positive with the foot ahead of the knee."""
+    offset_deg: float = 0.0
+    """Added after the sign: mounting offset (the angle the sensor reads with the shank vertical, negated)."""
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One ADC channel in sensor units: value = (millivolts - offset_mv) * scale."""
+
+    channel: int
+    scale: float = 1.0
+    offset_mv: float = 0.0
+
+
+@dataclass(frozen=True)
+class AdcSettings:
+    spi_bus: int = 0
+    spi_cs: int = 0
+    data_rate: int = 500
+    num_channels: int = 6
+    heel: Channel = Channel(0)
+    """Heel pressure, normalised: 0 unloaded, about 1 at full body weight."""
+    toe: Channel = Channel(1)
+    emg_gas: Channel = Channel(2)
+    """Band-passed, unrectified gastrocnemius EMG (the controller rectifies and averages)."""
+    emg_ta: Channel = Channel(3)
+
+
+@dataclass(frozen=True)
+class OslSettings:
+    offline: bool = False
+    """Use the SDK's offline mode: no hardware, constant readings (for tests and dry runs)."""
+    log_dir: str = "~/.local/state/pvitune/opensourceleg"
+    """Where the SDK writes its log file (by default it would write into the current directory)."""
+    actuator: ActuatorSettings = ActuatorSettings()
+    transmission: dict[str, Any] = field(default_factory=lambda: {"kind": "linear"})
+    """See pvitune.device.transmission.transmission_from_dict."""
+    imu: ImuSettings | None = ImuSettings()
+    """null: no IMU (tibia data missing: the controller stays passive)."""
+    adc: AdcSettings | None = AdcSettings()
+    """null: no ADC (no pressure or EMG: no heel strikes, hvc falls back to pvic)."""
+
+
+def _section(cls: type, data: Any, path: str, required: tuple[str, ...] = ()) -> Any:
+    """A settings dataclass from a mapping: each value must have the type of the field's default."""
+    if not isinstance(data, dict):
+        raise BackendError(f"{path}: must be a mapping")
+    known = {f.name for f in fields(cls)}
+    for key in data:
+        if key not in known:
+            raise BackendError(f"{path}.{key}: is not a known field")
+    for key in required:
+        if key not in data:
+            raise BackendError(f"{path}.{key}: is required")
+    values = {}
+    for name, value in data.items():
+        where = f"{path}.{name}"
+        kind = _FIELD_TYPES.get((cls, name), str)
+        if kind is Channel:
+            values[name] = _section(Channel, value, where, required=("channel",))
+        elif kind is bool:
+            if not isinstance(value, bool):
+                raise BackendError(f"{where}: must be true or false")
+            values[name] = value
+        elif kind in (int, float):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or (kind is int and not isinstance(value, int)):
+                raise BackendError(f"{where}: must be {'an integer' if kind is int else 'a number'}")
+            values[name] = kind(value)
+        else:
+            values[name] = str(value)
+    return cls(**values)
+
+
+def _types() -> dict[tuple[type, str], type]:
+    table = {}
+    for cls in (ActuatorSettings, ImuSettings, AdcSettings, Channel):
+        example = cls(0) if cls is Channel else cls()
+        for f in fields(cls):
+            table[(cls, f.name)] = type(getattr(example, f.name))
+    return table
+
+
+_FIELD_TYPES = _types()
+
+
+def check(settings: OslSettings) -> OslSettings:
+    imu = settings.imu
+    if imu is not None:
+        if imu.angle not in IMU_ANGLES:
+            raise BackendError(f"imu.angle: must be one of {', '.join(IMU_ANGLES)}")
+        if imu.rate not in IMU_RATES:
+            raise BackendError(f"imu.rate: must be one of {', '.join(IMU_RATES)}")
+        if imu.sign not in (1.0, -1.0):
+            raise BackendError("imu.sign: must be 1 or -1")
+    adc = settings.adc
+    if adc is not None:
+        for name in ("heel", "toe", "emg_gas", "emg_ta"):
+            ch = getattr(adc, name).channel
+            if not 0 <= ch < adc.num_channels:
+                raise BackendError(f"adc.{name}.channel: must be in 0..{adc.num_channels - 1}")
+    if not settings.actuator.max_current_ma > 0:
+        raise BackendError("actuator.max_current_ma: must be > 0")
+    return settings
+
+
+def load_osl_settings(path: str | Path | None) -> OslSettings:
+    """Settings from a YAML file (None: all defaults); BackendError naming the field at fault."""
+    if path is None:
+        return OslSettings()
+    try:
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise BackendError(f"{path}: {exc}") from None
+    return settings_from_dict(data)
+
+
+def settings_from_dict(data: Any) -> OslSettings:
+    if not isinstance(data, dict):
+        raise BackendError("OSL settings: must be a mapping")
+    unknown = set(data) - {f.name for f in fields(OslSettings)}
+    if unknown:
+        raise BackendError(f"{sorted(unknown)[0]}: is not a known field")
+    offline = data.get("offline", False)
+    if not isinstance(offline, bool):
+        raise BackendError("offline: must be true or false")
+    transmission = data.get("transmission", {"kind": "linear"})
+    if not isinstance(transmission, dict):
+        raise BackendError("transmission: must be a mapping")
+    imu, adc = data.get("imu", {}), data.get("adc", {})
+    return check(OslSettings(
+        offline=offline,
+        log_dir=str(data.get("log_dir", OslSettings.log_dir)),
+        actuator=_section(ActuatorSettings, data.get("actuator", {}), "actuator"),
+        transmission=transmission,
+        imu=None if imu is None else _section(ImuSettings, imu, "imu"),
+        adc=None if adc is None else _section(AdcSettings, adc, "adc")))
