@@ -1,9 +1,11 @@
 """What the patient does: walking, or a static posture with its own muscle activity.
 
 Muscle activations are fractions of a maximal voluntary contraction (1.0 = MVC). `intent` (0..1) is how strongly
-the patient drives the prosthesis on purpose: while walking it adds a gastrocnemius burst in 40-75 % of the stride
-(the paper's high-intent trial); in tip-toe standing and foot tapping it sets the effort; maximal contractions are
-maximal whatever the intent; rest and quiet standing ignore it.
+the patient drives the prosthesis on purpose. While walking: below NATURAL_INTENT (0.3) the patient holds back, and
+the gait's own muscle bursts shrink toward RELAXED_SCALE of their natural size; at 0.3 they walk naturally; above
+it they add a volitional gastrocnemius burst in about 40-75 % of the stride (the paper's high-intent trial), full at
+intent 1. In tip-toe standing and foot tapping intent sets the effort; maximal contractions are maximal whatever
+the intent; rest and quiet standing ignore it.
 """
 
 from __future__ import annotations
@@ -13,16 +15,23 @@ from dataclasses import dataclass
 
 ACTIVITIES = ("walk", "stand", "rest", "mvc_plantarflex", "mvc_dorsiflex", "tiptoe", "tap")
 
-WALK_GAS_PEAK = 0.80
+WALK_GAS_PEAK = 0.62
 """Gastrocnemius activation at the peak of its stance burst while walking, fraction of MVC."""
-WALK_TA_PEAK = 0.78
+WALK_TA_PEAK = 0.88
 """Tibialis anterior activation at the peak of its early-stance burst."""
 WALK_TONIC = 0.03
+NATURAL_INTENT = 0.3
+"""Intent of natural walking: the gait's own bursts at full size, no volitional addition."""
+RELAXED_SCALE = 0.5
+"""Size of the gait's bursts at intent 0 relative to natural walking."""
 INTENT_BURST = 0.95
 """Extra gastrocnemius activation at intent 1 in the volitional window."""
 INTENT_TONIC = 0.10
-"""Extra gastrocnemius activation at intent 1 through the whole stride (unintended co-activation)."""
-INTENT_WINDOW_PCT = (40.0, 75.0)
+"""Extra gastrocnemius activation at intent 1 through the whole stride (co-activation that comes with effort)."""
+INTENT_WINDOW_PCT = (38.0, 72.0)
+"""The volitional burst (flat top, 4 % ramps); the 300 ms envelope lags it by ~10 %, so the decoded intent u
+spans about 40-80 % of the stride."""
+INTENT_RAMP_PCT = 4.0
 CONTRACTION_RAMP_S = 0.4
 TAP_PERIOD_S = 1.0
 
@@ -53,6 +62,14 @@ def _window(x: float, lo: float, hi: float) -> float:
     return math.sin(math.pi * (x - lo) / (hi - lo)) ** 2
 
 
+def _plateau(x: float, lo: float, hi: float, ramp: float) -> float:
+    """1 on [lo + ramp, hi - ramp], sin^2 ramps to 0 at lo and hi."""
+    if x <= lo or x >= hi:
+        return 0.0
+    edge = min(x - lo, hi - x)
+    return 1.0 if edge >= ramp else math.sin(0.5 * math.pi * edge / ramp) ** 2
+
+
 def _ramp(t: float) -> float:
     return 1.0 if t >= CONTRACTION_RAMP_S else math.sin(0.5 * math.pi * t / CONTRACTION_RAMP_S) ** 2
 
@@ -60,8 +77,11 @@ def _ramp(t: float) -> float:
 def walking_activation(pct: float, gas_shape: float, ta_shape: float, intent: float) -> tuple[float, float]:
     """(GAS, TA) activations while walking: the reference envelopes plus the volitional burst."""
     lo, hi = INTENT_WINDOW_PCT
-    gas = WALK_TONIC + WALK_GAS_PEAK * gas_shape + intent * (INTENT_TONIC + INTENT_BURST * _window(pct, lo, hi))
-    ta = WALK_TONIC + WALK_TA_PEAK * ta_shape
+    size = RELAXED_SCALE + (1.0 - RELAXED_SCALE) * min(intent / NATURAL_INTENT, 1.0)
+    volition = max(intent - NATURAL_INTENT, 0.0) / (1.0 - NATURAL_INTENT)
+    gas = (WALK_TONIC + size * WALK_GAS_PEAK * gas_shape
+           + volition * (INTENT_TONIC + INTENT_BURST * _plateau(pct, lo, hi, INTENT_RAMP_PCT)))
+    ta = WALK_TONIC + size * WALK_TA_PEAK * ta_shape
     return gas, ta
 
 

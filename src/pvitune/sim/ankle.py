@@ -1,6 +1,7 @@
 """The prosthetic ankle's rigid-body dynamics under actuator, ground and end-stop torques.
 
-J theta'' = tau_actuator + tau_ground + tau_stop + tau_foot_weight, integrated semi-implicitly (the stiff ground
+(J + J_body) theta'' = tau_actuator + tau_ground + tau_stop + tau_foot_weight + J_body theta_b'', integrated
+semi-implicitly (the stiff ground
 contact, end stops and the actuator's own impedance loop are treated implicitly, so the step is stable however
 stiff they are).
 
@@ -10,6 +11,9 @@ pressure cannot leave the foot, so the ground moment is bounded by the load F ti
 only a contact that touches the ground can carry it. Contact follows from the foot-flat angle theta_ff (the ankle
 angle at which the sole lies flat for the current tibia angle): plantarflexed beyond it the heel is up
 (c_heel -> 0), dorsiflexed beyond it the forefoot is up (c_toe -> 0), each over `contact_fade_deg`.
+
+In stance the body's mass, levered at the forefoot (J_body = F/g d_toe^2), moves with the foot: an ankle that
+departs from the body's trajectory theta_b must accelerate the body too (a push-off beyond the body's own lifts it).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ class GroundLoad:
     target_deg: float
     """Ankle angle the body pushes toward (theta_b)."""
     target_rate_dps: float
+    target_accel_dps2: float
     foot_flat_deg: float
     """Ankle angle at which the sole is flat on the ground for the current tibia angle."""
     stiffness_nm_per_deg: float
@@ -56,6 +61,8 @@ class AnkleMechanics:
         self.p = params
         self.angle_deg = angle_deg
         self.velocity_dps = 0.0
+        self.toe_contact = 0.0
+        """Forefoot contact at the end of the last step (the body's inertia couples through it)."""
         self._inertia = params.inertia_kgm2 * _DEG  # Nm s^2/deg
         self._foot_weight_nm = params.foot_mass_kg * _G * params.foot_com_m
 
@@ -71,6 +78,12 @@ class AnkleMechanics:
         n = p.substeps
         h = period_s / n
         j = self._inertia
+        feedforward = 0.0
+        if ground is not None and ground.force_n > 0.0 and self.toe_contact > 0.0:
+            # The body's mass, levered at the forefoot, moves with the ankle about its loaded trajectory.
+            j_body = self.toe_contact * ground.force_n / _G * p.toe_lever_m ** 2 * _DEG
+            j += j_body
+            feedforward = j_body * ground.target_accel_dps2
         th, om = self.angle_deg, self.velocity_dps
         th_k, om_k = th, om
         stop, k_stop = p.hard_stop_deg, p.hard_stop_nm_per_deg
@@ -80,7 +93,7 @@ class AnkleMechanics:
         for _ in range(n):
             k_tot, b_tot = stiffness_nm_per_deg, damping_nms_per_deg
             tau_act = torque_nm - stiffness_nm_per_deg * (th - th_k) - damping_nms_per_deg * (om - om_k)
-            tau = tau_act - self._foot_weight_nm
+            tau = tau_act - self._foot_weight_nm + feedforward
             tau_g = 0.0
             if ground is not None and ground.force_n > 0.0:
                 kc, bc = ground.stiffness_nm_per_deg, ground.damping_nms_per_deg
@@ -113,4 +126,5 @@ class AnkleMechanics:
             act_sum += tau_act
             ground_sum += tau_g
         self.angle_deg, self.velocity_dps = th, om
+        self.toe_contact = c_toe
         return StepResult(act_sum / n, ground_sum / n, c_heel, c_toe)

@@ -14,7 +14,7 @@ class GaitVariability:
 
     stride_cv: float = 0.02
     """Coefficient of variation of the stride period (healthy: 1-3 %)."""
-    warp: float = 0.04
+    warp: float = 0.07
     """SD of the within-stride time warp w(tau) = tau + a (1 - cos 2 pi tau) / (2 pi); |a| < 1 keeps it monotone."""
     shank_scale_sd: float = 0.03
     """SD of the relative amplitude of the tibia angle trajectory."""
@@ -36,7 +36,7 @@ class Mechanics:
     contact_stiffness: float = 0.40
     """Compliance of the body-foot-ground chain in stance, Nm/deg/kg: how hard the body's load pushes the ankle
     toward its loaded trajectory."""
-    contact_damping: float = 0.006
+    contact_damping: float = 0.012
     """Nm s/deg/kg, the damping of that chain."""
     toe_lever_m: float = 0.16
     """Ankle axis to the forefoot contact: the largest dorsiflexing ground moment is load x g x this."""
@@ -77,8 +77,11 @@ class Sensors:
     ankle_velocity_noise_dps: float = 0.4
     torque_noise_nm: float = 0.3
     pressure_noise: float = 0.01
-    heel_gain: float = 1.1
-    """Heel sensor output per body weight on the heel (normalised units)."""
+    fsr_knee: float = 0.3
+    """Force-sensing resistors respond steeply to light loads and flatten toward full load: a sensor reads
+    f (1 + knee) / (f + knee) for a load f in body weights (1.0 at one body weight)."""
+    heel_gain: float = 1.0
+    """Heel sensor output at one body weight on the heel (normalised units)."""
     toe_gain: float = 1.0
     emg_gain: float = 1.0
     """Raw EMG RMS at a maximal contraction (sensor units)."""

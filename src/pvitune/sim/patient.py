@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from ..control.controller import SensorSample
 from ..reference import SPEED_BANDS
-from .activities import ACTIVITIES, POSTURES, static_activation, walking_activation
+from .activities import ACTIVITIES, NATURAL_INTENT, POSTURES, static_activation, walking_activation
 from .ankle import AnkleMechanics, GroundLoad
 from .emg import EmgChannel
 from .params import GaitVariability, Mechanics, Sensors
@@ -21,7 +21,7 @@ from .walking import WalkingPattern
 
 _G = 9.81
 _SWAY_HZ = 0.2
-DEFAULT_INTENT = 0.1
+DEFAULT_INTENT = NATURAL_INTENT
 
 
 @dataclass(slots=True)
@@ -34,6 +34,7 @@ class _Body:
     target_deg: float
     """theta_b: where the body pushes the ankle (the loaded trajectory minus the body's own moment's share)."""
     target_rate_dps: float
+    target_accel_dps2: float
     foot_flat_deg: float
     moment_nm_per_kg: float
     gas: float
@@ -168,7 +169,7 @@ class VirtualPatient:
         ground = None
         if body.load_bw > 0.0:
             ground = GroundLoad(body.load_bw * self._weight_n, body.target_deg, body.target_rate_dps,
-                                body.foot_flat_deg, self._kc, self._bc)
+                                body.target_accel_dps2, body.foot_flat_deg, self._kc, self._bc)
         res = self.ankle.step(self._dt, torque_nm, max(stiffness_nm_per_deg, 0.0), max(damping_nms_per_deg, 0.0),
                               ground)
         self._actuator_nm, self._ground_nm = res.actuator_nm, res.ground_nm
@@ -194,6 +195,7 @@ class VirtualPatient:
             gas, ta = walking_activation(w.pct, w.gas, w.ta, self._intent)
             tibia, rate, load = w.shank_deg, w.shank_rate_dps, w.load_bw
             target, target_rate, moment, pct = w.ankle_deg, w.ankle_rate_dps, w.torque_nm_per_kg, w.pct
+            target_accel = w.ankle_accel_dps2
         else:
             p = POSTURES[self._activity]
             x = 2.0 * math.pi * _SWAY_HZ * t
@@ -201,6 +203,7 @@ class VirtualPatient:
             rate = p.sway_deg * 2.0 * math.pi * _SWAY_HZ * math.cos(x)
             flat = self.mech.foot_flat_offset_deg - tibia
             load, target, target_rate, moment, pct = p.load_bw, flat, -rate, p.moment_nm_per_kg, None
+            target_accel = p.sway_deg * (2.0 * math.pi * _SWAY_HZ) ** 2 * math.sin(x)
             gas, ta = static_activation(self._activity, self._intent, t - self._activity_t0)
         d_tibia, d_load, d_target, t0 = self._blend
         if d_tibia or d_load or d_target:
@@ -214,7 +217,12 @@ class VirtualPatient:
         tibia += self._dev
         rate += self._dev_rate
         return _Body(tibia, rate, load, target - moment / self.mech.contact_stiffness - self._dev,
-                     target_rate - self._dev_rate, self.mech.foot_flat_offset_deg - tibia, moment, gas, ta, pct)
+                     target_rate - self._dev_rate, target_accel, self.mech.foot_flat_offset_deg - tibia, moment, gas,
+                     ta, pct)
+
+    def _fsr(self, load_bw: float) -> float:
+        knee = self.sens.fsr_knee
+        return load_bw * (1.0 + knee) / (load_bw + knee)
 
     def _foot_forces(self, offered_n: float) -> tuple[float, float]:
         """(heel, forefoot) contact forces from the last ground moment and contact state.
@@ -243,8 +251,8 @@ class VirtualPatient:
         body = self._body(t)
         g, s = self._gauss, self.sens
         heel_n, toe_n = self._foot_forces(body.load_bw * self._weight_n)
-        heel = s.heel_gain * heel_n / self._weight_n + s.pressure_noise * g(0.0, 1.0)
-        toe = s.toe_gain * toe_n / self._weight_n + s.pressure_noise * g(0.0, 1.0)
+        heel = s.heel_gain * self._fsr(heel_n / self._weight_n) + s.pressure_noise * g(0.0, 1.0)
+        toe = s.toe_gain * self._fsr(toe_n / self._weight_n) + s.pressure_noise * g(0.0, 1.0)
         sample = SensorSample(
             t=t,
             tibia_angle_deg=body.tibia_deg + s.tibia_angle_noise_deg * g(0.0, 1.0),

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
+from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from ..reference import ReferenceGait
 
@@ -40,9 +40,14 @@ class GaitTable:
             f = _periodic(ref.pct, source[name])
             self.value.append(f(grid).tolist())
             self.slope.append(f.derivative()(grid).tolist())
+        # A periodic cubic spline: its second derivative is continuous (PCHIP's jumps at every knot).
+        ankle = np.append(ref.ankle_deg[:-1], ref.ankle_deg[0])
+        self.ankle_curvature: list[float] = CubicSpline(ref.pct, ankle, bc_type="periodic").derivative(2)(
+            grid).tolist()
+        """d^2 ankle / d pct^2: the loaded trajectory's acceleration (the body's inertia follows it)."""
 
-    def at(self, s: float) -> tuple[list[float], list[float]]:
-        """(values, slopes per %) of all channels at gait % s, in CHANNELS order."""
+    def at(self, s: float) -> tuple[list[float], list[float], float]:
+        """(values, slopes per %) of all channels at gait % s in CHANNELS order, and the ankle's curvature."""
         x = (s % 100.0) / STEP_PCT
         i = int(x)
         if i >= _N:
@@ -50,4 +55,5 @@ class GaitTable:
         f = x - i
         vals = [v[i] + f * (v[i + 1] - v[i]) for v in self.value]
         slopes = [d[i] + f * (d[i + 1] - d[i]) for d in self.slope]
-        return vals, slopes
+        c = self.ankle_curvature
+        return vals, slopes, c[i] + f * (c[i + 1] - c[i])

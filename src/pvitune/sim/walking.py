@@ -34,6 +34,7 @@ class WalkState:
     ankle_deg: float
     """The loaded human ankle trajectory (what an intact ankle would do under this load)."""
     ankle_rate_dps: float
+    ankle_accel_dps2: float
     torque_nm_per_kg: float
     """The human ankle moment along that trajectory, dorsiflexing positive."""
     load_bw: float
@@ -114,7 +115,7 @@ class WalkingPattern:
         x = _TWO_PI * tau
         s = 100.0 * (tau + c.warp * (1.0 - math.cos(x)) / _TWO_PI)
         ds_dt = 100.0 * (1.0 + c.warp * math.sin(x)) / period
-        vals, slopes = self._table.at(s)
+        vals, slopes, curvature = self._table.at(s)
         scale = c.shank_scale + tau * (n.shank_scale - c.shank_scale)
         offset = c.shank_offset + tau * (n.shank_offset - c.shank_offset)
         shank_rate = (scale * slopes[0] * ds_dt + (n.shank_scale - c.shank_scale) / period * vals[0]
@@ -126,6 +127,7 @@ class WalkingPattern:
             shank_rate_dps=shank_rate,
             ankle_deg=vals[1] + ankle_offset,
             ankle_rate_dps=slopes[1] * ds_dt + (n.ankle_offset - c.ankle_offset) / period,
+            ankle_accel_dps2=curvature * ds_dt * ds_dt,
             torque_nm_per_kg=vals[2] * (c.torque_scale + tau * (n.torque_scale - c.torque_scale)),
             load_bw=vals[3],
             ta=vals[4] * (c.ta_scale + tau * (n.ta_scale - c.ta_scale)),

@@ -1,0 +1,127 @@
+"""The paper's metrics of one walking trial, from any recording with the telemetry columns.
+
+- strides: complete steady strides (see strides.STRIDE_RANGE);
+- gait error: circular |estimated - ground truth| gait % over every sample of those strides (mean and max);
+- angle and torque RMSE: every stride resampled onto 0..100 % against the reference (Schwartz et al. 2008) at the
+  recording's speed band, RMS over all strides and grid points;
+- peaks: each stride's largest plantarflexion (deg), plantarflexor torque (Nm/kg) and power (W/kg), averaged over
+  strides, as positive magnitudes ("peak plantarflexion" is minus the stride's minimum ankle angle).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ..control.gait import circular_error
+from ..recording import Recording, RecordingError
+from ..reference import SPEED_BANDS, load_reference
+from .strides import GRID_PCT, StrideSet, ensemble, per_stride, segment
+
+DEFAULT_BAND = "Slow"
+
+
+@dataclass
+class TrialMetrics:
+    """One row of the paper's table (JSON keys are the field names; NaN is written as null)."""
+
+    name: str
+    strides: int
+    gait_error_mean_pct: float
+    gait_error_max_pct: float
+    angle_rmse_deg: float
+    torque_rmse_nm_per_kg: float
+    peak_plantarflexion_deg: float
+    peak_torque_nm_per_kg: float
+    peak_power_w_per_kg: float
+
+    def to_dict(self) -> dict:
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in asdict(self).items()}
+
+
+@dataclass
+class TrialAnalysis:
+    """Metrics plus the per-stride curves behind them (for plots and reports)."""
+
+    metrics: TrialMetrics
+    strides: StrideSet
+    body_mass_kg: float
+    band: str
+    curves: dict[str, np.ndarray] = field(default_factory=dict)
+    """name -> (strides x GRID_PCT) array: ankle_deg, torque_nm_per_kg, power_w_per_kg, u (when recorded)."""
+
+
+def body_mass(rec: Recording, override: float | None = None) -> float:
+    """Body mass from `override` or the recording's metadata (`body_mass_kg`, or the config's)."""
+    m = override
+    if m is None:
+        m = rec.meta.get("body_mass_kg", (rec.meta.get("config") or {}).get("body_mass_kg"))
+    if m is None:
+        raise RecordingError("no body mass in the recording's metadata; give it with --mass KG")
+    if isinstance(m, bool) or not isinstance(m, (int, float)) or not 20.0 <= m <= 250.0:
+        raise RecordingError(f"body mass must be a number in [20, 250] kg, not {m!r}")
+    return float(m)
+
+
+def speed_band(rec: Recording, override: str | None = None) -> str:
+    band = override or rec.meta.get("band") or DEFAULT_BAND
+    if band not in SPEED_BANDS:
+        raise RecordingError(f"speed band must be one of {', '.join(SPEED_BANDS)}, not {band!r}")
+    return band
+
+
+def _rms(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x * x))) if x.size else math.nan
+
+
+def _mean(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(x.mean()) if x.size else math.nan
+
+
+def _optional(rec: Recording, name: str) -> np.ndarray | None:
+    return rec.column(name) if name in rec.data.columns else None
+
+
+def analyse(rec: Recording, name: str | None = None, body_mass_kg: float | None = None,
+            band: str | None = None) -> TrialAnalysis:
+    """Segment a walking recording and compute the paper's metrics."""
+    mass = body_mass(rec, body_mass_kg)
+    band = speed_band(rec, band)
+    ref = load_reference(band)
+    strides = segment(rec.data)
+    ankle = rec.column("ankle_angle_deg")
+    torque = rec.column("torque_nm") / mass
+    power = rec.column("power_w") / mass
+    curves = {"ankle_deg": ensemble(strides, ankle), "torque_nm_per_kg": ensemble(strides, torque),
+              "power_w_per_kg": ensemble(strides, power)}
+    u = _optional(rec, "u")
+    if u is not None:
+        curves["u"] = ensemble(strides, u)
+
+    err_mean = err_max = math.nan
+    est = _optional(rec, "gait_pct")
+    if est is not None:
+        truth = strides.true_pct()
+        ok = np.isfinite(est) & np.isfinite(truth)
+        if ok.any():
+            err = circular_error(est[ok], truth[ok])
+            err_mean, err_max = float(err.mean()), float(err.max())
+
+    ref_ankle = np.interp(GRID_PCT, ref.pct, ref.ankle_deg)
+    ref_torque = np.interp(GRID_PCT, ref.pct, ref.torque_nm_per_kg)
+    metrics = TrialMetrics(
+        name=name or str(rec.meta.get("trial") or "recording"),
+        strides=len(strides),
+        gait_error_mean_pct=err_mean,
+        gait_error_max_pct=err_max,
+        angle_rmse_deg=_rms(curves["ankle_deg"] - ref_ankle),
+        torque_rmse_nm_per_kg=_rms(curves["torque_nm_per_kg"] - ref_torque),
+        peak_plantarflexion_deg=_mean(-per_stride(strides, ankle, np.nanmin)),
+        peak_torque_nm_per_kg=_mean(-per_stride(strides, torque, np.nanmin)),
+        peak_power_w_per_kg=_mean(per_stride(strides, power, np.nanmax)),
+    )
+    return TrialAnalysis(metrics, strides, mass, band, curves)

@@ -1,0 +1,74 @@
+"""The virtual patient and the real controller in closed loop, as fast as Python runs them (no real-time pacing)."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from ..control.controller import Controller
+from ..control.telemetry import (FAULT_ANKLE, FAULT_ESTOP, FAULT_SOFT_STOP, FAULT_TORQUE_CLAMPED, FIELD_INDEX,
+                                 TELEMETRY_FIELDS)
+from .patient import VirtualPatient
+
+_I_MODE = FIELD_INDEX["mode"]
+_I_K = FIELD_INDEX["stiffness_nm_per_deg"]
+_I_B = FIELD_INDEX["damping_nms_per_deg"]
+_I_FAULTS = FIELD_INDEX["faults"]
+_NO_IMPEDANCE = FAULT_ANKLE | FAULT_ESTOP | FAULT_TORQUE_CLAMPED
+
+
+def onboard_gains(record: tuple, soft_stop_nm_per_deg: float) -> tuple[float, float]:
+    """The effective K (Nm/deg) and B (Nm s/deg) behind a tick's torque, for `VirtualPatient.write_torque`.
+
+    Zero when the torque is not an impedance law (mode off, a fault zeroed it, or it was clamped); the soft stop's
+    spring is added while it is engaged.
+    """
+    faults = record[_I_FAULTS]
+    if record[_I_MODE] == "off" or faults & _NO_IMPEDANCE:
+        return 0.0, 0.0
+    k = record[_I_K]
+    if faults & FAULT_SOFT_STOP:
+        k += soft_stop_nm_per_deg
+    return k, record[_I_B]
+
+
+class ClosedLoop:
+    """One control tick at a time: read the patient, tick the controller, write the torque back."""
+
+    def __init__(self, patient: VirtualPatient, controller: Controller) -> None:
+        self.patient = patient
+        self.controller = controller
+
+    def run(self, seconds: float) -> list[tuple]:
+        """Run for `seconds` of simulated time; returns the telemetry records."""
+        vp, ctl = self.patient, self.controller
+        n = int(round(seconds * vp.rate_hz))
+        read, write, tick = vp.read, vp.write_torque, ctl.tick
+        soft = ctl.config.limits.soft_stop_nm_per_deg
+        out = []
+        append = out.append
+        for _ in range(n):
+            tau, rec = tick(read())
+            k, b = onboard_gains(rec, soft)
+            write(tau, k, b)
+            append(rec)
+        return out
+
+    def run_strides(self, strides: int, max_seconds: float) -> list[tuple]:
+        """Run until `strides` complete strides (strides + 1 heel strikes) were recorded, or `max_seconds`."""
+        out: list[tuple] = []
+        i_hs = FIELD_INDEX["heel_strike"]
+        seen = 0
+        while seen < strides + 1 and len(out) < max_seconds * self.patient.rate_hz:
+            chunk = self.run(0.25)
+            seen += sum(r[i_hs] for r in chunk)
+            out.extend(chunk)
+        return out
+
+
+def records_frame(records: list[tuple]) -> pd.DataFrame:
+    """Telemetry records as a DataFrame with the TELEMETRY_FIELDS columns (None becomes NaN)."""
+    df = pd.DataFrame.from_records(records, columns=list(TELEMETRY_FIELDS))
+    for name in df.columns:
+        if name not in ("mode", "mode_requested"):
+            df[name] = pd.to_numeric(df[name], errors="coerce")
+    return df
