@@ -213,3 +213,22 @@ def test_every_problem_is_reported_in_file_order(minimal):
     assert paths == ["user.body_mass_kg", "impedance.stiffness.value[2]", "history[0].event"]
     assert [p.line for p in info.value.problems] == sorted(p.line for p in info.value.problems)
     assert info.value.fields["user.body_mass_kg"] == "must be <= 250"
+
+
+def test_impossible_dates_and_foreign_tags_are_reported_at_their_line(example_text):
+    (p,) = _only(example_text.replace("date: '2025-03-12'", "date: 2025-13-45", 1))
+    assert p.message.startswith("YAML value: '2025-13-45' is not a valid date or time")
+    assert example_text.splitlines()[p.line - 1].strip() == "date: '2025-03-12'"
+    (p,) = _only("schema: !!python/object/apply:os.system [echo hi]\n")
+    assert p.message.startswith("YAML value: could not determine a constructor") and p.line == 1
+
+
+@pytest.mark.parametrize("depth", [40, 900, 5000])
+def test_deep_nesting_is_refused_not_a_crash(depth):
+    (p,) = _only("notes: " + "[" * depth + "]" * depth + "\n")
+    assert "nest" in p.message and p.line == 1
+
+
+def test_a_missing_section_is_reported_once(minimal):
+    minimal["user"] = None
+    assert problems(yaml.safe_dump(minimal, sort_keys=False)) == {"user": (3, "is required")}

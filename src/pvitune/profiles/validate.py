@@ -266,6 +266,11 @@ def _config(r: _Reader, doc: dict) -> ControllerConfig | None:
         return None
 
 
+def _under_reported(path: str, problems: dict[str, str]) -> bool:
+    """True if a section containing `path` already has a problem (a missing `user` needs no `user.body_mass_kg`)."""
+    return any(path.startswith((other + ".", other + "[")) for other in problems if other)
+
+
 def profile_from_document(doc: Any, source: str = "<document>", lines: LineMap | None = None,
                           expected_id: str | None = None) -> Profile:
     """Check a whole profile document (any schema with a migration) and build it; ProfileError names every
@@ -299,8 +304,8 @@ def profile_from_document(doc: Any, source: str = "<document>", lines: LineMap |
               f"must be above controller.gait.heel_hysteresis ({config.gait.heel_hysteresis:g}), or a loaded heel "
               "never counts as unloaded again")
     if r.problems:
-        raise ProfileError([Problem(p, m, lines.line(original_path(p, applied))) for p, m in r.problems.items()],
-                           source)
+        raise ProfileError([Problem(p, m, lines.line(original_path(p, applied)))
+                            for p, m in r.problems.items() if not _under_reported(p, r.problems)], source)
     assert user is not None and device is not None and config is not None and notes is not None
     return Profile(user=user, config=config, device=device, steps=steps, emg_info=emg_info, notes=notes,
                    history=history, revision=revision, migrated_from=applied[0].source if applied else None)

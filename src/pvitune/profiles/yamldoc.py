@@ -19,6 +19,8 @@ MAX_BYTES = 4_000_000
 """A profile is a few kilobytes; anything this large is not one."""
 MAX_NODES = 200_000
 """Bound on visited nodes, so that alias bombs (`&a [*b, *b, ...]`) are refused rather than walked."""
+MAX_DEPTH = 32
+"""Bound on nesting (a profile nests 5 deep), so that no recursive walk can run out of stack."""
 
 _LAST_STEP = re.compile(r"^(.*?)(\.[^.\[\]]+|\[\d+\])$")
 
@@ -50,11 +52,13 @@ def _index(root: yaml.Node) -> tuple[dict[str, int], list[Problem]]:
     problems: list[Problem] = []
     budget = [MAX_NODES]
 
-    def walk(node: yaml.Node, path: str, line: int) -> None:
+    def walk(node: yaml.Node, path: str, line: int, depth: int = 0) -> None:
         budget[0] -= 1
         if budget[0] < 0:
             raise ProfileError([Problem("", f"document too large (more than {MAX_NODES} values, or aliases "
                                             "that expand to that many); a profile has a few thousand")])
+        if depth > MAX_DEPTH:
+            raise ProfileError([Problem(path, f"nested more than {MAX_DEPTH} levels deep; a profile nests 5", line)])
         lines.setdefault(path, line)
         if isinstance(node, yaml.MappingNode):
             seen: dict[str, int] = {}
@@ -66,10 +70,10 @@ def _index(root: yaml.Node) -> tuple[dict[str, int], list[Problem]]:
                     problems.append(Problem(child, f"duplicate key (first at line {seen[key]}); "
                                                    "YAML would keep only the last", key_line))
                 seen.setdefault(key, key_line)
-                walk(value_node, child, key_line)
+                walk(value_node, child, key_line, depth + 1)
         elif isinstance(node, yaml.SequenceNode):
             for i, item in enumerate(node.value):
-                walk(item, f"{path}[{i}]", item.start_mark.line + 1)
+                walk(item, f"{path}[{i}]", item.start_mark.line + 1, depth + 1)
 
     walk(root, "", root.start_mark.line + 1)
     return lines, problems
@@ -94,6 +98,21 @@ def iso_timestamp(when: dt.datetime) -> str:
     return text[:-6] + "Z" if text.endswith("+00:00") else text
 
 
+class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # libyaml when present: 20x faster
+    """The safe loader, with an impossible date (`2025-13-45`) reported at its line rather than as a bare
+    ValueError."""
+
+    def construct_yaml_timestamp(self, node: yaml.ScalarNode) -> dt.date | dt.datetime:
+        try:
+            return super().construct_yaml_timestamp(node)
+        except ValueError as exc:
+            raise yaml.constructor.ConstructorError(None, None, f"{node.value!r} is not a valid date or time ({exc})",
+                                                    node.start_mark) from None
+
+
+_Loader.add_constructor("tag:yaml.org,2002:timestamp", _Loader.construct_yaml_timestamp)
+
+
 def read_yaml(data: bytes | str, source: str) -> tuple[Any, LineMap]:
     """The document in `data` and its line map; ProfileError (with line and column) for anything unreadable."""
     if len(data) > MAX_BYTES:
@@ -104,7 +123,12 @@ def read_yaml(data: bytes | str, source: str) -> tuple[Any, LineMap]:
         except UnicodeDecodeError as exc:
             raise ProfileError([Problem("", f"not UTF-8 text (byte {exc.start} is {data[exc.start]:#04x})")],
                                source) from None
-    loader = yaml.SafeLoader(data)
+    try:
+        loader = _Loader(data)
+    except yaml.reader.ReaderError as exc:
+        line = data[:exc.position].count("\n") + 1
+        raise ProfileError([Problem("", f"YAML: character {exc.character!r} is not allowed in YAML text", line)],
+                           source) from None
     try:
         node = loader.get_single_node()
         if node is None:
@@ -114,7 +138,8 @@ def read_yaml(data: bytes | str, source: str) -> tuple[Any, LineMap]:
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         what = " ".join(x for x in (exc.context, exc.problem) if x)
-        raise ProfileError([Problem("", f"YAML syntax: {what}", mark.line + 1 if mark else None,
+        kind = "YAML value" if isinstance(exc, yaml.constructor.ConstructorError) else "YAML syntax"
+        raise ProfileError([Problem("", f"{kind}: {what}", mark.line + 1 if mark else None,
                                     mark.column + 1 if mark else None)], source) from None
     except yaml.YAMLError as exc:
         raise ProfileError([Problem("", f"YAML: {exc}")], source) from None
