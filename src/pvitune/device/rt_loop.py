@@ -13,7 +13,7 @@ MAX_RATE_HZ = 1000.0
 SPIN_S = 0.0002
 """Busy-wait the last 0.2 ms before a deadline (capped at 5 % of the period): `time.sleep` overshoots by
 ~50-100 us on Linux."""
-CATCH_UP_S = 0.05
+CATCH_UP_S = 0.25
 """After a stall shorter than this the missed ticks run at once (the tick count, and a lockstep simulation's clock,
 stay true to wall time); after a longer one they are skipped (the data they would have used is stale anyway)."""
 

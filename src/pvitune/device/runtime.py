@@ -40,7 +40,7 @@ STATUS_WINDOW_S = 10.0
 STATS_REFRESH_S = 1.0
 SESSION_CLOSE_S = 2.0
 _F = FIELD_INDEX
-_MODE, _FAULTS = FIELD_INDEX["mode"], FIELD_INDEX["faults"]
+_MODE, _FAULTS, _TORQUE_CMD = FIELD_INDEX["mode"], FIELD_INDEX["faults"], FIELD_INDEX["torque_cmd_nm"]
 
 
 @dataclass
@@ -127,6 +127,7 @@ class DeviceRuntime:
                 scale = 0.0
                 self._loop_stop.set()
             torque, k, b = torque * scale, k * scale, b * scale
+            record = record[:_TORQUE_CMD] + (torque,) + record[_TORQUE_CMD + 1:]  # telemetry shows the fade
         backend.write_torque(torque, k, b)
         self._faults_seen |= record[_FAULTS]
         self.last_record = record

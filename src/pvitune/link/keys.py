@@ -6,7 +6,7 @@ import re
 
 PREFIX = "pvitune"
 DEVICE_ID_PATTERN = re.compile(r"[a-z0-9-]{1,32}")
-DEFAULT_DEVICE_ID = "ankle"
+DEFAULT_DEVICE_ID = "sim"
 """The id `pvitune device` uses unless given `--id`."""
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 """Where `pvitune device` listens unless given `--listen` (loopback only: the safe default)."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from collections.abc import Sequence
 
 import zenoh
@@ -58,3 +59,13 @@ def close_session(session: zenoh.Session, timeout_s: float = 2.0) -> bool:
 
     threading.Thread(target=close, name="zenoh-close", daemon=True).start()
     return done.wait(timeout_s)
+
+
+def wait_for_peer(session: zenoh.Session, timeout_s: float) -> bool:
+    """Block until `session` is connected to at least one peer (connections are made in the background)."""
+    deadline = time.monotonic() + timeout_s
+    while not session.info.peers_zid():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
