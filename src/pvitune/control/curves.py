@@ -58,4 +58,4 @@ class PeriodicCurve:
         return t[i] + (x - i) * (t[i + 1] - t[i])
 
     def to_dict(self) -> dict[str, list[float]]:
-        return {"pct": [round(float(x), 4) for x in self.pct], "value": [round(float(x), 6) for x in self.value]}
+        return {"pct": [float(x) for x in self.pct], "value": [float(x) for x in self.value]}

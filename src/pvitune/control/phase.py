@@ -104,8 +104,7 @@ class PhaseMap:
         return (t[i] - t[i + 1]) / TABLE_STEP_DEG
 
     def to_dict(self) -> dict[str, list[float]]:
-        return {"phi_deg": [round(float(v), 4) for v in self.phi_deg],
-                "gait_pct": [round(float(v), 4) for v in self.gait_pct]}
+        return {"phi_deg": [float(v) for v in self.phi_deg], "gait_pct": [float(v) for v in self.gait_pct]}
 
 
 def map_knot_problem(phi: np.ndarray, gait: np.ndarray) -> str | None:

@@ -37,7 +37,7 @@ class EmgCalibration:
         return cls(mva_gas, mva_ta, m_gas, m_ta, bisector(m_gas, m_ta), rest_gas, rest_ta)
 
     def to_dict(self) -> dict[str, float]:
-        return {k: round(float(v), 6) for k, v in self.__dict__.items()}
+        return {k: float(v) for k, v in self.__dict__.items()}
 
 
 def normalise(env_gas: float, env_ta: float, cal: EmgCalibration) -> tuple[float, float]:

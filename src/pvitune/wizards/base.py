@@ -6,6 +6,10 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 
+NATURAL_WALK_INTENT = 0.3
+"""Volitional intent the virtual patient walks with when walking naturally (the `sim` command's scale)."""
+
+
 class WizardDevice(Protocol):
     """The part of `DeviceClient` a wizard needs."""
 
@@ -52,7 +56,7 @@ class Wizard:
         self._last_t: float | None = None
 
     # --- helpers for subclasses ---
-    def _prepare(self, activity: str, intent: float = 0.0) -> None:
+    def _prepare(self, activity: str, intent: float = NATURAL_WALK_INTENT) -> None:
         """Passive mode for the patient's safety, and (virtual patient only) ask it to do the activity."""
         reply = self.device.set_mode("passive")
         if not reply.get("ok"):

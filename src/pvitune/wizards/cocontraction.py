@@ -44,7 +44,7 @@ class CocontractionWizard(Wizard):
 
     def start(self) -> None:
         self._mva_fields()
-        self._prepare("walk", 0.1)
+        self._prepare("walk")
         self._runner = StepRunner()
         self._runner.queue.append(TimedStep("walk", self.settings.walk_s, "walk", "walk"))
         self._runner.advance(None)

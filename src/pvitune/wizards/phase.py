@@ -35,7 +35,7 @@ class PhaseWizard(Wizard):
         self._t0: float | None = None
 
     def start(self) -> None:
-        self._prepare("walk", 0.0)
+        self._prepare("walk")
         self._rows, self._t0, self.calibration, self.error = [], None, None, None
         self.step = "walking"
 
