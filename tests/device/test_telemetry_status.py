@@ -94,3 +94,15 @@ def test_sigterm_fades_torque_to_zero_and_exits_cleanly(start_device, connect, w
     assert tail, "no telemetry during the fade"
     assert tail[-1]["torque_cmd_nm"] == 0.0
     assert any(e["kind"] == "stopping" for e in events)
+
+
+def test_discovery_and_a_bounded_buffer_that_nobody_drains(start_device, wait_for):
+    from pvitune.link import DeviceClient
+
+    device = start_device()
+    with DeviceClient([device.endpoint], None, telemetry_buffer=10, wait=10, discover_timeout=10) as client:
+        assert client.device_id == device.device_id and client.connected
+        assert wait_for(lambda: client.telemetry_stats.overflowed > 50, 5.0)
+        kept = client.drain_telemetry()
+        assert len(kept) == 10 and kept[-1]["seq"] - kept[0]["seq"] == 9  # the newest ten, in order
+        assert client.telemetry_stats.missing == 0  # overflow is counted apart from loss

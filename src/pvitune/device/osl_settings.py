@@ -27,7 +27,9 @@ class ActuatorSettings:
     lib_file: str = ""
     """Local path of Dephy's precompiled C library. Required on hardware: flexsea would otherwise download it."""
     max_current_ma: float = 8000.0
-    """Motor current commands are clamped to +-this (after the controller's own torque limit)."""
+    """Motor current commands are clamped to +-this (after the controller's own torque limit). The default, 8 A,
+    is about 0.9 Nm at the motor, 37 Nm at the ankle through the 41.5:1 belt: a cautious first-fitting value; raise it
+    deliberately toward the actpack's rating for full push-off."""
     kp: int = 40
     ki: int = 400
     kd: int = 0
