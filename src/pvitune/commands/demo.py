@@ -1,0 +1,143 @@
+"""`pvitune demo`: the virtual patient and the dashboard on this computer, as two processes talking over Zenoh.
+
+Exactly what a clinic runs, with the simulator instead of the prosthesis: `pvitune device --backend sim` and
+`pvitune dashboard`, on loopback only, on a free Zenoh port. Ctrl-C stops both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import webbrowser
+from pathlib import Path
+
+from ..cli import CommandError
+
+DEMO_DEVICE_ID = "demo"
+EXAMPLE_PROFILE = Path(__file__).resolve().parents[3] / "profiles" / "example.yaml"
+"""A patient taken through every calibration (a source checkout has it): PVIC and PVI-HVC work at once."""
+START_TIMEOUT_S = 30.0
+STOP_TIMEOUT_S = 5.0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("demo", help="the virtual patient and the dashboard together, on this computer",
+                              description=__doc__)
+    p.add_argument("--port", type=int, default=8080, help="dashboard HTTP port (default 8080; next free if busy)")
+    p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    p.add_argument("--profile", type=Path, metavar="FILE",
+                   help="patient profile for the device (default: the example profile, fully calibrated)")
+    p.add_argument("--new-patient", action="store_true",
+                   help="start uncalibrated (passive only until the calibrations are done)")
+    p.set_defaults(run=run)
+
+
+def _pvitune(*args: str) -> list[str]:
+    return [sys.executable, "-m", "pvitune", *args]
+
+
+def _free_port() -> int:
+    from ..dashboard.server import free_port
+
+    return free_port("127.0.0.1")
+
+
+def _stop(processes: list[subprocess.Popen]) -> None:
+    """SIGTERM all (both stop cleanly: the device fades the torque out), then wait, then kill what is left."""
+    for proc in processes:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + STOP_TIMEOUT_S
+    for proc in processes:
+        try:
+            proc.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _wait_for_url(dashboard: subprocess.Popen, device: subprocess.Popen) -> str:
+    """The URL the dashboard prints once it serves; its further output is passed through."""
+    from .dashboard import READY_PREFIX
+
+    found: list[str] = []
+    ready = threading.Event()
+
+    def pump() -> None:
+        assert dashboard.stdout is not None
+        for line in dashboard.stdout:
+            if not found and line.startswith(READY_PREFIX):
+                found.append(line[len(READY_PREFIX):].split()[0])
+                ready.set()
+            else:
+                sys.stdout.write(line)
+                sys.stdout.flush()
+        ready.set()
+
+    threading.Thread(target=pump, name="demo-dashboard-output", daemon=True).start()
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while not ready.wait(0.2):
+        if device.poll() is not None:
+            raise CommandError(f"the virtual patient's device process exited (status {device.returncode})")
+        if time.monotonic() > deadline:
+            raise CommandError(f"the dashboard did not start within {START_TIMEOUT_S:g} s")
+    if not found:
+        raise CommandError(f"the dashboard exited (status {dashboard.wait()})")
+    return found[0]
+
+
+def _open_browser(url: str) -> None:
+    """A graphical browser only: without a display, `webbrowser` may start a text browser in this terminal."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        print("pvitune demo: no display here; open the URL in a browser yourself", flush=True)
+        return
+    webbrowser.open(url)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not 0 <= args.port <= 65535:
+        raise CommandError(f"--port must be 0..65535, got {args.port}")
+    if args.profile is not None and args.new_patient:
+        raise CommandError("--profile and --new-patient contradict each other")
+    profile = args.profile or (EXAMPLE_PROFILE if EXAMPLE_PROFILE.is_file() and not args.new_patient else None)
+    if profile is not None and not profile.is_file():
+        raise CommandError(f"--profile: {profile} does not exist")
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    device_cmd = _pvitune("device", "--backend", "sim", "--id", DEMO_DEVICE_ID, "--listen", endpoint,
+                          *(("--profile", str(profile)) if profile else ()))
+    dashboard_cmd = _pvitune("dashboard", "--connect", endpoint, "--device", DEMO_DEVICE_ID,
+                             "--host", "127.0.0.1", "--port", str(args.port))
+    # Own process group: a Ctrl-C in the terminal reaches only us, and we stop the children in order.
+    group = {"start_new_session": True}
+    processes: list[subprocess.Popen] = []
+    interrupted = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: interrupted.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        device = subprocess.Popen(device_cmd, env=env, **group)
+        processes.append(device)
+        dashboard = subprocess.Popen(dashboard_cmd, env=env, stdout=subprocess.PIPE, text=True, **group)
+        processes.append(dashboard)
+        url = _wait_for_url(dashboard, device)
+        who = f"profile {profile.name}" if profile else "a new, uncalibrated patient"
+        print(f"pvitune demo: dashboard at {url}\n  virtual patient ({who}) on {endpoint}, device id "
+              f"{DEMO_DEVICE_ID!r}\n  Ctrl-C stops both.", flush=True)
+        if not args.no_browser:
+            _open_browser(url)
+        while not interrupted.wait(0.3):
+            for name, proc in (("device", device), ("dashboard", dashboard)):
+                if proc.poll() is not None:
+                    print(f"pvitune demo: the {name} process exited (status {proc.returncode}); stopping",
+                          file=sys.stderr)
+                    return 1
+        print("pvitune demo: stopping…", file=sys.stderr, flush=True)
+        return 0
+    finally:
+        _stop(processes)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

@@ -1,0 +1,262 @@
+"""The curve editor: K(s), B(s) and theta_eq(s) as a chart in the 3D scene whose knots are dragged with the mouse,
+plus exact number inputs, add/remove knot, in the "Tune" tab.
+
+Dragging moves a knot within its neighbours and within the chart's vertical extent as it was when the drag began
+(so the chart does not rescale under the pointer); typed values go in as typed, and validation names what is wrong.
+What the edit does to the torque is previewed in the Ankle column's torque plot (orange, dashed). The device's
+curve is drawn in grey under the draft, and a red line shows where in the stride the patient is now.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+
+from ...control.curves import PeriodicCurve
+from ...control.impedance import CURVE_NAMES, CURVE_UNITS
+from ...reference import TOE_OFF_PCT
+from ..curve_draft import CURVE_TITLES, VALUE_DECIMALS, CurveDraft, display_range, format_value
+from ..device_session import Frame
+from ..preview import reference_band
+from ..layout import PanelContext
+from ..scene_geometry import EDITOR_HEIGHT, EDITOR_WIDTH, pct_to_x, value_to_z, x_to_pct, z_to_value
+from ..style import DANGER, MUTED, RGB, esc
+
+CURVE_OPTIONS = {f"{CURVE_TITLES[n]} ({CURVE_UNITS[n]})": n for n in CURVE_NAMES}
+EVAL_PCT = np.linspace(0.0, 100.0, 201)
+KNOT_RADIUS = 0.022
+Y_KNOTS, Y_LINES = -0.05, -0.02
+"""Depth order towards the camera (-y): knots in front of the lines."""
+VALUE_TICKS = 5
+
+
+@dataclass
+class EditorSelection:
+    """Which curve and knot the editor works on; server-side, so every browser tab edits the same knot."""
+
+    curve: str = "stiffness"
+    knot: int = 0
+    drag_range: tuple[float, float] | None = None
+    """The chart's vertical extent frozen for the drag in progress."""
+
+
+def _segments(x: np.ndarray, z: np.ndarray, y: float) -> np.ndarray:
+    pts = np.stack([x, np.full_like(x, y), z], axis=1)
+    return np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
+
+
+def _colours(n: int, rgb: tuple[int, int, int]) -> np.ndarray:
+    return np.tile(np.asarray(rgb, dtype=np.uint8), (n, 2, 1))
+
+
+def curve_line(pct: tuple[float, ...], value: tuple[float, ...]) -> tuple[np.ndarray, bool]:
+    """Values on EVAL_PCT: the device's periodic interpolant, or straight lines while the knots are invalid."""
+    try:
+        return PeriodicCurve(pct, value).evaluate(EVAL_PCT), True
+    except ValueError:
+        return np.interp(EVAL_PCT, pct, value, period=100.0), False
+
+
+class CurveEditor:
+    def __init__(self, ctx: PanelContext) -> None:
+        self._server = ctx.server
+        self._session = ctx.session
+        self.sel: EditorSelection = ctx.shared.setdefault("editor", EditorSelection())
+        scene, gui = ctx.server.scene, ctx.server.gui
+        self._build_chart(scene)
+        self._knots: list[viser.IcosphereHandle] = []
+        with ctx.layout.add_tab("Tune"):
+            self._curve = gui.add_dropdown("Curve", tuple(CURVE_OPTIONS), hint="Which curve the chart edits")
+            self._knot = gui.add_slider("Knot", min=1, max=2, step=1, initial_value=1)
+            self._pct = gui.add_number("Gait %", 0.0, step=0.1, hint="Where in the stride (0 = heel strike)")
+            self._value = gui.add_number("Value", 0.0, step=0.0001)
+            self._knot_info = gui.add_html("")
+            self._knot_ops = gui.add_button_group("Knots", ("+ Add after", "− Remove"))
+        self._curve.on_update(self._on_curve)
+        self._knot.on_update(self._on_knot)
+        self._pct.on_update(lambda e: self._typed(e, pct=self._pct.value))
+        self._value.on_update(lambda e: self._typed(e, value=self._value.value))
+        self._knot_ops.on_click(self._on_knot_op)
+        self._drawn: tuple | None = None
+
+    # ---- scene ----
+    def _build_chart(self, scene: viser.SceneApi) -> None:
+        w, h = EDITOR_WIDTH, EDITOR_HEIGHT
+        grid_x = np.arange(0.0, 101.0, 10.0)
+        grid = [((pct_to_x(p), Y_LINES + 0.01, 0.0), (pct_to_x(p), Y_LINES + 0.01, h)) for p in grid_x]
+        grid += [((0.0, Y_LINES + 0.01, z), (w, Y_LINES + 0.01, z)) for z in np.linspace(0.0, h, VALUE_TICKS)]
+        scene.add_line_segments("/editor/grid", np.asarray(grid, dtype=np.float32), RGB["grid"], thickness=1.0,
+                                thickness_units="screen")
+        for p in grid_x[::2]:
+            scene.add_label(f"/editor/xtick/{int(p)}", f"{int(p)} %", position=(pct_to_x(p), 0.0, -0.03),
+                            anchor="top-center", font_screen_scale=0.85)
+        scene.add_label("/editor/xlabel", "gait % (0 = heel strike)", position=(w / 2, 0.0, -0.13),
+                        anchor="top-center", font_screen_scale=0.85)
+        self._yticks = [scene.add_label(f"/editor/ytick/{i}", "", position=(-0.03, 0.0, z), anchor="center-right",
+                                        font_screen_scale=0.85)
+                        for i, z in enumerate(np.linspace(0.0, h, VALUE_TICKS))]
+        self._title = scene.add_label("/editor/title", "", position=(0.0, 0.0, h + 0.04), anchor="bottom-left")
+        self._toe_off_line = scene.add_line_segments(
+            "/editor/toe_off", np.asarray([[(0.0, Y_LINES, 0.0), (0.0, Y_LINES, h)]], dtype=np.float32),
+            RGB["device"], thickness=1.5, thickness_units="screen")
+        self._stance_label = scene.add_label("/editor/stance", "stance", position=(0.0, 0.0, h - 0.01),
+                                             anchor="top-center", font_screen_scale=0.8)
+        self._swing_label = scene.add_label("/editor/swing", "swing", position=(0.0, 0.0, h - 0.01),
+                                            anchor="top-center", font_screen_scale=0.8)
+        n = EVAL_PCT.size - 1
+        zeros = np.zeros((n, 2, 3), dtype=np.float32)
+        self._device_line = scene.add_line_segments("/editor/device", zeros, _colours(n, RGB["device"]),
+                                                    thickness=2.0, thickness_units="screen")
+        self._draft_line = scene.add_line_segments("/editor/draft", zeros, _colours(n, RGB["draft"]),
+                                                   thickness=3.5, thickness_units="screen")
+        self._playhead = scene.add_line_segments(
+            "/editor/now", np.asarray([[(0.0, Y_LINES - 0.005, 0.0), (0.0, Y_LINES - 0.005, h)]], dtype=np.float32),
+            RGB["selected"], thickness=1.5, thickness_units="screen")
+
+    def _sync_knot_spheres(self, n: int) -> None:
+        scene = self._server.scene
+        while len(self._knots) > n:
+            self._knots.pop().remove()
+        while len(self._knots) < n:
+            i = len(self._knots)
+            sphere = scene.add_icosphere(f"/editor/knot/{i}", radius=KNOT_RADIUS, color=RGB["draft"], subdivisions=2,
+                                         cast_shadow=False, receive_shadow=False)
+            sphere.on_drag(self._drag_handler(i))
+            sphere.on_click(self._click_handler(i))
+            self._knots.append(sphere)
+
+    def _click_handler(self, i: int):
+        async def on_click(_event: viser.SceneNodePointerEvent) -> None:
+            self.sel.knot = i
+            self._drawn = None
+        return on_click
+
+    def _drag_handler(self, i: int):
+        async def on_drag(event: viser.SceneNodeDragEvent) -> None:
+            draft = self._session.draft
+            if draft is None:
+                return
+            name = self.sel.curve
+            if event.phase == "start":
+                self.sel.knot = i
+                self.sel.drag_range = display_range(name, draft.curve(name)[1])
+                draft.begin_drag()
+            lo, hi = self.sel.drag_range or display_range(name, draft.curve(name)[1])
+            x, _, z = event.end_position
+            value = z_to_value(min(max(z, 0.0), EDITOR_HEIGHT), lo, hi)
+            pct, value = draft.drag_knot(name, i, x_to_pct(x), value)
+            event.target.position = (pct_to_x(pct), Y_KNOTS, value_to_z(value, lo, hi))
+            if event.phase == "end":
+                draft.end_drag()
+                self.sel.drag_range = None
+        return on_drag
+
+    # ---- GUI callbacks ----
+    def _on_curve(self, event: viser.GuiEvent) -> None:
+        if event.client is None:
+            return
+        self.sel.curve = CURVE_OPTIONS[self._curve.value]
+        self.sel.knot = 0
+        self._drawn = None
+
+    def _on_knot(self, event: viser.GuiEvent) -> None:
+        if event.client is None:
+            return
+        self.sel.knot = int(self._knot.value) - 1
+        self._drawn = None
+
+    def _typed(self, event: viser.GuiEvent, pct: float | None = None, value: float | None = None) -> None:
+        draft = self._session.draft
+        if event.client is None or draft is None:
+            return
+        draft.set_knot(self.sel.curve, self._index(draft), pct=pct, value=value)
+
+    def _on_knot_op(self, event: viser.GuiEvent) -> None:
+        draft = self._session.draft
+        if draft is None:
+            return
+        name, i = self.sel.curve, self._index(draft)
+        try:
+            if event.target.value.startswith("+"):
+                self.sel.knot = draft.add_knot(name, i)
+            else:
+                draft.remove_knot(name, i)
+                self.sel.knot = max(0, i - 1)
+        except ValueError as exc:
+            self._knot_info.content = f"<div style='color:{DANGER};font-size:0.85em'>{esc(exc)}</div>"
+            return
+        self._drawn = None
+
+    def _index(self, draft: CurveDraft) -> int:
+        n = len(draft.curve(self.sel.curve)[0])
+        self.sel.knot = min(max(self.sel.knot, 0), n - 1)
+        return self.sel.knot
+
+    # ---- refresh ----
+    def refresh(self, frame: Frame) -> None:
+        draft = self._session.draft
+        if draft is None:
+            self._title.text = "Curve editor: waiting for the device's configuration…"
+            return
+        key = (draft.revision, self.sel.curve, self.sel.knot, self.sel.drag_range, frame.config_version)
+        if key != self._drawn:
+            self._drawn = key
+            self._redraw(draft, frame)
+        gait = (frame.latest or {}).get("gait_pct")
+        if isinstance(gait, (int, float)) and math.isfinite(gait):
+            x = pct_to_x(gait)
+            self._playhead.visible = True
+            self._playhead.points = np.asarray([[(x, Y_LINES - 0.005, 0.0), (x, Y_LINES - 0.005, EDITOR_HEIGHT)]],
+                                               dtype=np.float32)
+        else:
+            self._playhead.visible = False
+
+    def _redraw(self, draft: CurveDraft, frame: Frame) -> None:
+        name = self.sel.curve
+        pct, value = draft.curve(name)
+        dev_pct, dev_value = draft.device_curves()[name]
+        i = self._index(draft)
+        lo, hi = self.sel.drag_range or display_range(name, value)
+        x = pct_to_x(EVAL_PCT)
+        dev_line, _ = curve_line(dev_pct, dev_value)
+        line, valid = curve_line(pct, value)
+        self._device_line.points = _segments(x, value_to_z(dev_line, lo, hi), Y_LINES)
+        self._draft_line.points = _segments(x, value_to_z(line, lo, hi), Y_LINES - 0.002)
+        self._draft_line.colors = _colours(EVAL_PCT.size - 1, RGB["draft"] if valid else RGB["danger"])
+        self._sync_knot_spheres(len(pct))
+        for k, (p, v, sphere) in enumerate(zip(pct, value, self._knots)):
+            sphere.position = (pct_to_x(p), Y_KNOTS, float(np.clip(value_to_z(v, lo, hi), -0.05, EDITOR_HEIGHT + 0.05)))
+            sphere.color = RGB["selected"] if k == i else RGB["draft"]
+            sphere.scale = 1.5 if k == i else 1.0
+        for label, tick in zip(self._yticks, np.linspace(lo, hi, VALUE_TICKS)):
+            label.text = format_value(name, float(tick))
+        self._title.text = f"{CURVE_TITLES[name]} ({CURVE_UNITS[name]}) · drag a knot, or type exact values →"
+        toe_off = TOE_OFF_PCT[reference_band(frame.status)]
+        self._toe_off_line.position = (pct_to_x(toe_off), 0.0, 0.0)
+        self._stance_label.position = (pct_to_x(toe_off) / 2, 0.0, EDITOR_HEIGHT - 0.01)
+        self._swing_label.position = (pct_to_x((toe_off + 100.0) / 2), 0.0, EDITOR_HEIGHT - 0.01)
+        self._stance_label.text = f"stance (to toe-off at {toe_off:g} %)"
+        # GUI mirrors the selection (these assignments do not re-enter the callbacks: event.client is None)
+        label = next(k for k, v in CURVE_OPTIONS.items() if v == name)
+        self._curve.value = label
+        self._knot.max = max(2, len(pct))
+        self._knot.value = i + 1
+        decimals = VALUE_DECIMALS[name]
+        self._value.step = 10.0 ** -decimals
+        self._value.precision = decimals
+        self._value.label = f"Value ({CURVE_UNITS[name]})"
+        self._pct.value = float(pct[i])
+        self._value.value = float(value[i])
+        mass = float((frame.config or {}).get("body_mass_kg") or math.nan)
+        per_mass = ""
+        if name != "theta_eq" and math.isfinite(mass):
+            unit = CURVE_UNITS[name].replace("/kg", "")
+            per_mass = f" = <b>{value[i] * mass:.{max(decimals - 2, 2)}f} {esc(unit)}</b> at {mass:g} kg"
+        changed = len(dev_pct) != len(pct) or (pct[i], value[i]) != (dev_pct[i], dev_value[i])
+        state = "edited" if changed else "as on the device"
+        self._knot_info.content = (f"<div style='font-size:0.85em;color:{MUTED};padding:0 2px'>knot {i + 1} of "
+                                   f"{len(pct)} at {pct[i]:g} %: {format_value(name, value[i])}{per_mass} "
+                                   f"({state})</div>")

@@ -1,0 +1,129 @@
+"""Ankle angle, torque and power against gait %: the current stride (bold), the two before it (faint), the
+able-bodied reference (grey, dashed) and, for torque, what the impedance model should give along the reference
+kinematics — the device's curves (green) and the un-pushed draft (orange), i.e. the paper's Fig. 3c, live.
+
+Torque and power are per kg of body mass so that they compare directly with the reference.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import viser.uplot as uplot
+
+from ...reference import CITATION
+from ..curve_draft import Curves, curves_from_impedance
+from ..device_session import Frame
+from ..layout import PanelContext
+from ..live_data import GRID_PCT
+from ..plots import LinePlot, nice_range, series
+from ..preview import DEFAULT_STRIDE_S, expected_torque_per_kg, reference_band, reference_kinematics
+from ..style import DRAFT, EXPECTED, MEASURED, MEASURED_OLD, MUTED, REFERENCE, REFERENCE_BAND, esc, fmt
+
+OLD_STRIDES = 2
+
+
+def stride_time(frame: Frame) -> float:
+    """Recent stride time rounded to 50 ms (it sets the reference ankle velocity of the expected torque)."""
+    s = frame.strides.last_duration_s
+    phase = (frame.config or {}).get("phase") or {}
+    s = s if math.isfinite(s) else float(phase.get("stride_s", DEFAULT_STRIDE_S))
+    return round(s * 20.0) / 20.0
+
+
+def _stride_series() -> list[uplot.Series]:
+    old = [series(f"stride −{OLD_STRIDES - i}", MEASURED_OLD, 1.2) for i in range(OLD_STRIDES)]
+    return [*old, series("current stride", MEASURED, 2.2)]
+
+
+class JointPlots:
+    def __init__(self, ctx: PanelContext) -> None:
+        self._session = ctx.session
+        gui = ctx.server.gui
+        with ctx.layout.ankle:
+            self._caption = gui.add_html("")
+            self._angle = LinePlot(gui, "gait %", "ankle angle (deg)", [
+                series("reference", REFERENCE, 1.4, dash=(6, 4)), series("ref +1 SD", REFERENCE_BAND, 0.5),
+                series("ref −1 SD", REFERENCE_BAND, 0.5), *_stride_series()], (0, 100), (-20, 20), height=200,
+                bands=(uplot.Band(series=(2, 3), fill=REFERENCE_BAND),))
+            self._torque = LinePlot(gui, "gait %", "torque (Nm/kg)", [
+                series("reference", REFERENCE, 1.4, dash=(6, 4)), series("expected, device", EXPECTED, 1.6),
+                series("expected, draft", DRAFT, 1.8, dash=(3, 2)), *_stride_series()], (0, 100), (-1.8, 0.6),
+                height=220)
+            self._power = LinePlot(gui, "gait %", "power (W/kg)", [
+                series("reference", REFERENCE, 1.4, dash=(6, 4)), *_stride_series()], (0, 100), (-1.0, 2.5),
+                height=190)
+            self._peaks = gui.add_html("")
+        self._expected_key: tuple | None = None
+        self._expected: tuple[np.ndarray, np.ndarray] = (np.full(GRID_PCT.size, np.nan),) * 2
+
+    def _expected_torques(self, frame: Frame, band: str, stride_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Device and draft expected torque on GRID_PCT, recomputed only when curves, band or stride time change."""
+        draft = self._session.draft
+        key = (frame.config_version, draft.revision if draft else None, band, stride_s)
+        if key != self._expected_key and frame.config:
+            kin = reference_kinematics(band, stride_s)
+            device = np.interp(GRID_PCT, kin.pct, expected_torque_per_kg(
+                curves_from_impedance(frame.config["impedance"]), kin))
+            drafted = np.full(GRID_PCT.size, np.nan)
+            if draft is not None and draft.dirty:
+                curves: Curves = draft.curves
+                drafted = np.interp(GRID_PCT, kin.pct, expected_torque_per_kg(curves, kin))
+            self._expected_key, self._expected = key, (device, drafted)
+        return self._expected
+
+    def refresh(self, frame: Frame) -> None:
+        band = reference_band(frame.status)
+        stride_s = stride_time(frame)
+        kin = reference_kinematics(band, stride_s)
+        mass = float((frame.config or {}).get("body_mass_kg") or math.nan)
+        strides = list(frame.strides.strides)[-OLD_STRIDES:]
+        old = [s.curves for s in strides]
+        old = [None] * (OLD_STRIDES - len(old)) + old
+        current = frame.strides.current()
+
+        def traces(field: str, scale: float = 1.0) -> list[np.ndarray]:
+            out = [c[field] * scale if c is not None else np.full(GRID_PCT.size, np.nan) for c in old]
+            out.append(current[field] * scale if current is not None else np.full(GRID_PCT.size, np.nan))
+            return out
+
+        ref_angle = np.interp(GRID_PCT, kin.pct, kin.ankle_deg)
+        ref_sd = np.interp(GRID_PCT, kin.pct, kin.ankle_sd_deg)
+        self._angle.set_data(GRID_PCT, ref_angle, ref_angle + ref_sd, ref_angle - ref_sd, *traces("ankle_angle_deg"))
+        device, drafted = self._expected_torques(frame, band, stride_s)
+        self._torque.set_data(GRID_PCT, np.interp(GRID_PCT, kin.pct, kin.torque_nm_per_kg), device, drafted,
+                              *traces("torque_nm", 1.0 / mass))
+        self._power.set_data(GRID_PCT, np.interp(GRID_PCT, kin.pct, kin.power_w_per_kg), *traces("power_w", 1.0 / mass))
+        if strides:
+            self._fit_ranges([s.curves for s in strides], mass, kin)
+        self._caption.content = (
+            f"<div style='font-size:0.85em;padding:2px 4px;color:{MUTED}'>Each stride from heel strike (0 %) to the "
+            f"next; current stride bold. Reference: able-bodied, <b>{esc(band)}</b> walking, dashed "
+            f"(<span title='{esc(CITATION)}'>Schwartz et al. 2008</span>).</div>")
+        self._peaks.content = _peaks(strides[-1].curves if strides else None, mass, kin)
+
+    def _fit_ranges(self, curves: list[dict[str, np.ndarray]], mass: float, kin) -> None:
+        torque = np.concatenate([c["torque_nm"] / mass for c in curves] + [kin.torque_nm_per_kg])
+        power = np.concatenate([c["power_w"] / mass for c in curves] + [kin.power_w_per_kg])
+        self._torque.set_ranges(y_range=nice_range(np.nanmin(torque), np.nanmax(torque), 0.5, 1.5))
+        self._power.set_ranges(y_range=nice_range(np.nanmin(power), np.nanmax(power), 0.5, 2.0))
+
+
+def _peaks(curves: dict[str, np.ndarray] | None, mass: float, kin) -> str:
+    if curves is None:
+        return f"<div style='font-size:0.85em;color:{MUTED};padding:4px'>Peaks appear after the first full stride.</div>"
+
+    def peak(a: np.ndarray, sign: float) -> float:
+        a = a[np.isfinite(a)]
+        return float(np.max(sign * a)) if a.size else math.nan
+
+    rows = [("plantarflexion", peak(curves["ankle_angle_deg"], -1), peak(kin.ankle_deg, -1), "°", 1),
+            ("plantarflexor torque", peak(curves["torque_nm"] / mass, -1), peak(kin.torque_nm_per_kg, -1),
+             " Nm/kg", 2),
+            ("power", peak(curves["power_w"] / mass, 1), peak(kin.power_w_per_kg, 1), " W/kg", 2)]
+    cells = "".join(f"<tr><td>{name}</td><td style='text-align:right'><b>{fmt(v, d, u)}</b></td>"
+                    f"<td style='text-align:right;color:{MUTED}'>ref {fmt(r, d, u)}</td></tr>"
+                    for name, v, r, u, d in rows)
+    return (f"<div data-testid='stride-peaks' style='font-size:0.85em;padding:2px 4px'>"
+            f"<b>Peaks of the last stride</b><table style='width:100%;white-space:nowrap'>{cells}</table></div>")

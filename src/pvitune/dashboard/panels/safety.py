@@ -1,0 +1,53 @@
+"""The emergency stop (always in view) and the mode buttons, with the device's answer shown to every tab."""
+
+from __future__ import annotations
+
+import time
+
+import viser
+
+from ..device_session import Frame
+from ..layout import PanelContext
+from ..style import DANGER, OK, box, esc
+from .status_strip import MODE_LABELS
+
+MODE_BUTTONS = {"Passive": "passive", "PVIC": "pvic", "PVI-HVC": "hvc"}
+
+
+class SafetyControls:
+    def __init__(self, ctx: PanelContext) -> None:
+        self._session = ctx.session
+        gui = ctx.server.gui
+        with ctx.layout.header:
+            self._estop = gui.add_button("EMERGENCY STOP", color="red", icon=viser.Icon.HAND_STOP,
+                                         hint="Zero torque now; stays stopped until a mode is chosen")
+            self._modes = gui.add_button_group("Mode", tuple(MODE_BUTTONS))
+            self._result = gui.add_html("")
+        self._estop.on_click(lambda _event: self.estop())
+        self._modes.on_click(lambda event: self.set_mode(MODE_BUTTONS[event.target.value]))
+
+    def estop(self) -> None:
+        reply = self._session.command("estop")
+        if reply.ok:
+            self._show(f"<b style='color:{DANGER}'>Emergency stop at {time.strftime('%H:%M:%S')}</b>: zero "
+                       "torque, latched. Choose a mode to resume.", "#fff5f5", DANGER, "estop-result")
+        else:
+            self._show(f"<b style='color:{DANGER}'>Emergency stop NOT confirmed</b>: {esc(reply.error)}",
+                       "#fff5f5", DANGER, "estop-result")
+
+    def set_mode(self, mode: str) -> None:
+        reply = self._session.command("set_mode", {"mode": mode})
+        label = MODE_LABELS[mode]
+        if reply.ok:
+            self._show(f"<span style='color:{OK}'>✔</span> Mode <b>{esc(label)}</b> accepted at "
+                       f"{time.strftime('%H:%M:%S')}.", "#ebfbee", "#b2f2bb", "mode-result")
+        else:
+            self._show(f"<b style='color:{DANGER}'>{esc(label)} refused</b>: {esc(reply.error)}", "#fff5f5",
+                       "#ffc9c9", "mode-result")
+
+    def _show(self, inner: str, colour: str, border: str, testid: str) -> None:
+        self._result.content = box(inner, colour, border, testid)
+
+    def refresh(self, frame: Frame) -> None:
+        # The estop stays usable even when the link looks down: its reply (or its absence) is shown.
+        self._modes.disabled = not frame.connected

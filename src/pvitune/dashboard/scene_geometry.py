@@ -1,0 +1,53 @@
+"""Where things sit in the one 3D scene, and the fixed camera that shows them.
+
+The scene is seen from the patient's side (camera on -y looking along +y, z up): the walking direction +x points
+right. The curve editor is a flat chart in the x-z plane at the bottom (x = gait %, z = value); the leg hangs above
+it. A narrow field of view from far away makes the chart look flat, like a 2D plot.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+EDITOR_WIDTH = 2.0
+"""World units for 100 % of the stride."""
+EDITOR_HEIGHT = 0.9
+KNEE = (1.0, 0.0, 1.95)
+"""The knee is pinned; the shank swings from it with the tibia angle."""
+SHANK_LENGTH = 0.42
+CAMERA_POSITION = (0.95, -10.0, 1.0)
+CAMERA_LOOK_AT = (0.95, 0.0, 1.0)
+CAMERA_FOV_RAD = math.radians(20.0)
+
+
+def pct_to_x(pct: float | np.ndarray) -> float | np.ndarray:
+    return pct / 100.0 * EDITOR_WIDTH
+
+
+def x_to_pct(x: float) -> float:
+    return x / EDITOR_WIDTH * 100.0
+
+
+def value_to_z(value: float | np.ndarray, lo: float, hi: float) -> float | np.ndarray:
+    return (value - lo) / (hi - lo) * EDITOR_HEIGHT
+
+
+def z_to_value(z: float, lo: float, hi: float) -> float:
+    return lo + z / EDITOR_HEIGHT * (hi - lo)
+
+
+def pitch_wxyz(angle_deg: float) -> tuple[float, float, float, float]:
+    """Rotation about +y that turns +x (toes) upward by `angle_deg` and swings -z (down the shank) toward +x."""
+    half = -math.radians(angle_deg) / 2.0
+    return (math.cos(half), 0.0, math.sin(half), 0.0)
+
+
+def configure_camera(server) -> None:
+    """The initial view every new browser tab gets (a user may still orbit; 'Reset view' brings it back)."""
+    cam = server.initial_camera
+    cam.position = CAMERA_POSITION
+    cam.look_at = CAMERA_LOOK_AT
+    cam.up = (0.0, 0.0, 1.0)
+    cam.fov = CAMERA_FOV_RAD

@@ -1,0 +1,119 @@
+"""A viser server with safe defaults: loopback bind, own-Origin websockets only, no public share tunnel.
+
+viser 1.1.1 checks no websocket `Origin`, so any page open in the clinician's browser could drive the dashboard (and
+through it the prosthesis). viser has no option for it; its websocket server is built by
+`websockets.asyncio.server.serve`, which does check an `origins` list. We wrap that function while `ViserServer()`
+starts (it binds before the constructor returns) and give it the server's own http origins plus `None` (no Origin
+header: a non-browser client, which no web page can impersonate). viser also serves a `ShareUrlRequest` from any
+client by opening a public tunnel to share.viser.studio: that handler is removed and the method refuses.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import ipaddress
+import logging
+import socket
+import threading
+from collections.abc import Iterator
+from typing import Any
+
+import viser
+import websockets.asyncio.server as ws_server
+from viser import _messages
+
+log = logging.getLogger(__name__)
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8080
+_LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
+_patch_lock = threading.Lock()
+
+
+def own_origins(host: str, port: int) -> list[str | None]:
+    """The `Origin` values a browser sends for pages this server itself served, plus None (non-browser clients)."""
+    names: list[str] = []
+    if host in ("", "0.0.0.0", "::"):
+        names += _LOOPBACK_NAMES
+        hostname = socket.gethostname()
+        names += [hostname, socket.getfqdn()]
+        with contextlib.suppress(OSError):
+            names += [_url_host(info[4][0]) for info in socket.getaddrinfo(hostname, None)]
+    elif host == "localhost" or _is_loopback(host):
+        names += _LOOPBACK_NAMES
+        names.append(_url_host(host))
+    else:
+        names.append(_url_host(host))
+    origins: list[str | None] = list(dict.fromkeys(f"http://{name}:{port}" for name in names))
+    origins.append(None)
+    return origins
+
+
+def _is_loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+def _url_host(host: str) -> str:
+    """An IPv6 literal goes in brackets in a URL."""
+    return f"[{host}]" if ":" in host and not host.startswith("[") else host
+
+
+def free_port(host: str = DEFAULT_HOST) -> int:
+    """A currently free TCP port on `host` (the OS picks it)."""
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host.strip("[]"), 0))
+        return int(s.getsockname()[1])
+
+
+@contextlib.contextmanager
+def _origin_checked_serve() -> Iterator[None]:
+    """While active, every `websockets.asyncio.server.serve(handler, host, port, ...)` call accepts only the own
+    origins of the (host, port) it is asked to bind. Port attempts made by viser when a port is busy each get their
+    own list, so the list always matches the port finally bound."""
+    original = ws_server.serve
+
+    @functools.wraps(original)
+    def serve(handler: Any, host: str, port: int, *args: Any, **kwargs: Any) -> Any:
+        kwargs["origins"] = own_origins(host, port)
+        return original(handler, host, port, *args, **kwargs)
+
+    with _patch_lock:
+        ws_server.serve = serve  # type: ignore[assignment]
+        try:
+            yield
+        finally:
+            ws_server.serve = original  # type: ignore[assignment]
+
+
+class SecureViserServer(viser.ViserServer):
+    """`viser.ViserServer` that never opens a share tunnel."""
+
+    def request_share_url(self, verbose: bool = True) -> str | None:
+        log.warning("share-tunnel request refused: the dashboard is never published to the internet")
+        return None
+
+
+def _refuse_share_request(client_id: int, message: Any) -> None:
+    log.warning("client %s asked for a public share tunnel: refused", client_id)
+
+
+def secure_viser_server(host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, label: str | None = None
+                        ) -> SecureViserServer:
+    """Start a viser server bound to `host` that refuses foreign-Origin websockets and share tunnels.
+
+    Port 0 picks a free port. viser moves to the next port when the one asked for is busy: read the real one with
+    `server.get_port()`.
+    """
+    if port == 0:
+        port = free_port(host)
+    with _origin_checked_serve():
+        server = SecureViserServer(host=host, port=port, label=label, verbose=False)
+    websock = server._websock_server  # viser has no public API to replace an incoming-message handler
+    websock.unregister_handler(_messages.ShareUrlRequest)
+    websock.register_handler(_messages.ShareUrlRequest, _refuse_share_request)
+    server.gui.configure_theme(show_share_button=False)
+    return server

@@ -1,0 +1,53 @@
+"""One palette and a few HTML helpers, so every panel speaks the same visual language.
+
+Colours: the measured patient is blue, the able-bodied reference grey and dashed, what the device's model expects
+green, the un-pushed draft orange; red only for danger (estop, lost connection, refusals).
+Every string that came from the network goes through `esc` before it is put into HTML.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+
+MEASURED = "#1c7ed6"
+MEASURED_OLD = "rgba(28,126,214,0.28)"
+REFERENCE = "#868e96"
+REFERENCE_BAND = "rgba(134,142,150,0.16)"
+EXPECTED = "#2f9e44"
+DRAFT = "#f76707"
+TRUTH = "#212529"
+DANGER = "#e03131"
+WARNING = "#f08c00"
+OK = "#2f9e44"
+MUTED = "#868e96"
+
+RGB = {
+    "measured": (28, 126, 214), "draft": (247, 103, 7), "device": (134, 142, 150), "danger": (224, 49, 49),
+    "ink": (52, 58, 64), "grid": (222, 226, 230), "plate": (248, 249, 250), "selected": (240, 62, 62),
+    "shank": (173, 181, 189), "foot": (73, 80, 87), "joint": (250, 176, 5), "stance": (231, 245, 255),
+}
+
+
+def esc(value: object) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def fmt(value: float | None, digits: int = 1, unit: str = "") -> str:
+    """A number for display; an em dash when unknown."""
+    if value is None or not isinstance(value, (int, float)) or not math.isfinite(value):
+        return "—"
+    return f"{value:.{digits}f}{unit}"
+
+
+def badge(text: str, colour: str, *, solid: bool = True, title: str = "") -> str:
+    style = (f"background:{colour};color:white;" if solid else f"border:1px solid {colour};color:{colour};")
+    tip = f' title="{esc(title)}"' if title else ""
+    return (f'<span{tip} style="{style}border-radius:4px;padding:1px 7px;font-weight:600;'
+            f'font-size:0.85em;white-space:nowrap">{esc(text)}</span>')
+
+
+def box(inner: str, colour: str = "#f1f3f5", border: str = "#dee2e6", testid: str = "") -> str:
+    tid = f' data-testid="{esc(testid)}"' if testid else ""
+    return (f'<div{tid} style="background:{colour};border:1px solid {border};border-radius:6px;'
+            f'padding:6px 9px;margin:2px 0;font-size:0.86em;line-height:1.45">{inner}</div>')
