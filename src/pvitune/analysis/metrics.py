@@ -21,6 +21,8 @@ from ..reference import SPEED_BANDS, load_reference
 from .strides import GRID_PCT, StrideSet, ensemble, per_stride, segment
 
 DEFAULT_BAND = "Slow"
+JSON_DECIMALS = 4
+"""Metrics are rounded to this many places, so a recording read back from CSV gives the same JSON."""
 
 
 @dataclass
@@ -38,7 +40,8 @@ class TrialMetrics:
     peak_power_w_per_kg: float
 
     def to_dict(self) -> dict:
-        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in asdict(self).items()}
+        return {k: (v if not isinstance(v, float) else None if not math.isfinite(v) else round(v, JSON_DECIMALS))
+                for k, v in asdict(self).items()}
 
 
 @dataclass

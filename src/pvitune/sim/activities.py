@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 ACTIVITIES = ("walk", "stand", "rest", "mvc_plantarflex", "mvc_dorsiflex", "tiptoe", "tap")
 
-WALK_GAS_PEAK = 0.62
+WALK_GAS_PEAK = 0.72
 """Gastrocnemius activation at the peak of its stance burst while walking, fraction of MVC."""
-WALK_TA_PEAK = 0.88
+WALK_TA_PEAK = 0.92
 """Tibialis anterior activation at the peak of its early-stance burst."""
 WALK_TONIC = 0.03
 NATURAL_INTENT = 0.3
@@ -49,7 +49,7 @@ class Posture:
     """Amplitude of the slow (0.2 Hz) postural sway of the tibia."""
 
 
-SEATED = Posture(tibia_deg=5.0, load_bw=0.08, moment_nm_per_kg=0.0)
+SEATED = Posture(tibia_deg=5.0, load_bw=0.05, moment_nm_per_kg=0.0)
 STANDING = Posture(tibia_deg=-2.0, load_bw=0.5, moment_nm_per_kg=-0.25, sway_deg=0.6)
 POSTURES = {"stand": STANDING, "tiptoe": STANDING, "rest": SEATED, "mvc_plantarflex": SEATED,
             "mvc_dorsiflex": SEATED, "tap": SEATED}
