@@ -1,0 +1,113 @@
+"""Real-time loop timing at 220 and 1000 Hz: pvitune's deadline loop beside opensourceleg's SoftRealtimeLoop.
+
+Same run, same machine, same work per tick (virtual patient read, controller tick, torque write), same measurement
+(LoopStatsRecorder on every tick start). SoftRealtimeLoop runs in its default mode and with
+`maintain_original_phase=True`. Then the whole device process (`pvitune device --duration S --stats-json`, with a
+client subscribed to its telemetry) at both rates. Prints one JSON object; `ratio_*` are ours / SoftRealtimeLoop's
+(< 1 is better for us). Usage: python benchmarks/device_loop.py [--seconds S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import asdict
+
+from opensourceleg.utilities import SoftRealtimeLoop
+
+from pvitune.control.controller import Controller
+from pvitune.defaults import default_config
+from pvitune.device.launch import spawn_device
+from pvitune.device.loop_stats import LoopStatsRecorder
+from pvitune.device.rt_loop import RealtimeLoop
+from pvitune.device.sim_backend import SimBackend
+from pvitune.link import DeviceClient
+
+RATES = (220.0, 1000.0)
+
+
+def make_step(rate: float):
+    """The device's per-tick work without the network."""
+    controller = Controller(default_config(), rate)
+    backend = SimBackend(rate, 75.0)
+
+    def step(_start: float) -> None:
+        sample = backend.read()
+        torque, record = controller.tick(sample)
+        backend.write_torque(torque, record[19], record[20])
+
+    return step
+
+
+def run_ours(rate: float, seconds: float) -> dict:
+    loop = RealtimeLoop(rate, make_step(rate), LoopStatsRecorder(rate, int(rate * seconds) + 16))
+    stop = threading.Event()
+    threading.Timer(seconds, stop.set).start()
+    loop.run(stop)
+    return summary(loop.stats)
+
+
+def run_srl(rate: float, seconds: float, maintain_phase: bool) -> dict:
+    """The same work and the same recording (tick start, work time) inside SoftRealtimeLoop's iterator."""
+    stats = LoopStatsRecorder(rate, int(rate * seconds) + 16)
+    step, clock = make_step(rate), time.perf_counter
+    loop = SoftRealtimeLoop(dt=1.0 / rate, report=False, maintain_original_phase=maintain_phase)
+    for t in loop:
+        start = clock()
+        step(start)
+        stats.record(start, clock() - start)
+        if t >= seconds:
+            loop.stop()
+    return summary(stats)
+
+
+def summary(stats: LoopStatsRecorder) -> dict:
+    s = asdict(stats.summary())
+    s["rate_error_pct"] = round(abs(s["rate_hz"] - s["target_hz"]) / s["target_hz"] * 100, 4)
+    return s
+
+
+def run_device(rate: float, seconds: float) -> dict:
+    device = spawn_device(f"bench{int(rate)}", args=["--rate", str(rate), "--duration", str(seconds),
+                                                   "--stats-json"], stdout=subprocess.PIPE,
+                          stderr=subprocess.DEVNULL)
+    with DeviceClient([device.endpoint], device.device_id, wait=15):
+        out, _ = device.process.communicate(timeout=seconds + 60)
+    stats = json.loads(out)
+    stats["rate_error_pct"] = round(abs(stats["rate_hz"] - rate) / rate * 100, 4)
+    return stats
+
+
+def ratio(a: float, b: float) -> float | None:
+    return round(a / b, 3) if b else None
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seconds", type=float, default=5.0)
+    args = parser.parse_args()
+    result: dict = {"seconds_per_run": args.seconds, "period_error": "|tick start - previous tick start - 1/rate|",
+                    "load_average_before": [round(x, 2) for x in os.getloadavg()]}
+    for rate in RATES:
+        ours = run_ours(rate, args.seconds)
+        srl = run_srl(rate, args.seconds, maintain_phase=False)
+        srl_phase = run_srl(rate, args.seconds, maintain_phase=True)
+        result[f"{int(rate)}hz"] = {
+            "pvitune_loop": ours, "soft_realtime_loop": srl, "soft_realtime_loop_phase": srl_phase,
+            "ratio_rate_error": ratio(ours["rate_error_pct"], srl["rate_error_pct"]),
+            "ratio_p99_period_error": ratio(ours["period_error_ms_p99"], srl["period_error_ms_p99"]),
+            "ratio_rate_error_vs_phase": ratio(ours["rate_error_pct"], srl_phase["rate_error_pct"]),
+            "ratio_p99_period_error_vs_phase": ratio(ours["period_error_ms_p99"], srl_phase["period_error_ms_p99"]),
+            "device_process": run_device(rate, args.seconds),
+        }
+    json.dump(result, sys.stdout, indent=1)
+    print()
+
+
+if __name__ == "__main__":
+    main()
