@@ -1,5 +1,7 @@
 """Each wizard end to end against the real controller and virtual patient (in process)."""
 
+import pytest
+
 from pvitune.control.config import config_from_dict
 from pvitune.wizards import CocontractionWizard, MvaWizard, PhaseWizard
 from pvitune.wizards.mva import MvaSettings
@@ -66,7 +68,7 @@ def test_mva_then_cocontraction_push_a_full_emg_calibration(device, drive):
     reply = co.accept()
     assert reply["ok"], reply
     emg = config_from_dict(device.handler.config).emg
-    assert emg.mva_gas == mva.result.mva_gas and emg.m_gas == c.m_gas
+    assert emg.mva_gas == pytest.approx(mva.result.mva_gas, rel=1e-6) and emg.m_gas == pytest.approx(c.m_gas, rel=1e-6)
     assert device.set_mode("hvc")["ok"] is False  # hvc also needs the phase calibration
 
 

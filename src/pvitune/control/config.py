@@ -17,6 +17,7 @@ from .curves import curve_knot_problems
 from .filters import EMG_WINDOW_MS, PRESSURE_WINDOW_MS, VELOCITY_WINDOW_MS
 from .gait import HEEL_HYSTERESIS, HEEL_THRESHOLD, MIN_STRIDE_S
 from .impedance import CURVE_NAMES, THETA_MAX_DEG, ImpedanceModel
+from .numbers import tidy
 from .phase import CpcParams, PhaseMap, map_knot_problem
 from .volitional import EmgCalibration
 
@@ -50,9 +51,9 @@ class PhaseConfig:
     """Quality figures and date, kept for the record; the controller does not use them."""
 
     def to_dict(self) -> dict[str, Any]:
-        return {"x0_deg": self.cpc.x0_deg, "y0_dps": self.cpc.y0_dps, "k_s": self.cpc.k_s,
-                "map": self.phase_map.to_dict(), "method": self.method, "stride_s": self.stride_s,
-                "stride_cv": self.stride_cv, "phi_noise_deg": self.phi_noise_deg,
+        return {"x0_deg": tidy(self.cpc.x0_deg), "y0_dps": tidy(self.cpc.y0_dps), "k_s": tidy(self.cpc.k_s),
+                "map": self.phase_map.to_dict(), "method": self.method, "stride_s": tidy(self.stride_s),
+                "stride_cv": tidy(self.stride_cv), "phi_noise_deg": tidy(self.phi_noise_deg),
                 **({"info": self.info} if self.info else {})}
 
 

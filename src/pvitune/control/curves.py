@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from .numbers import tidy
+
 TABLE_STEP_PCT = 0.1
 _TABLE_N = int(round(100.0 / TABLE_STEP_PCT))
 
@@ -58,4 +60,4 @@ class PeriodicCurve:
         return t[i] + (x - i) * (t[i + 1] - t[i])
 
     def to_dict(self) -> dict[str, list[float]]:
-        return {"pct": [float(x) for x in self.pct], "value": [float(x) for x in self.value]}
+        return {"pct": [tidy(x) for x in self.pct], "value": [tidy(x) for x in self.value]}

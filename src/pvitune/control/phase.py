@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from .numbers import tidy
+
 TABLE_STEP_DEG = 0.1
 _TABLE_N = int(round(360.0 / TABLE_STEP_DEG))
 
@@ -104,7 +106,7 @@ class PhaseMap:
         return (t[i] - t[i + 1]) / TABLE_STEP_DEG
 
     def to_dict(self) -> dict[str, list[float]]:
-        return {"phi_deg": [float(v) for v in self.phi_deg], "gait_pct": [float(v) for v in self.gait_pct]}
+        return {"phi_deg": [tidy(v) for v in self.phi_deg], "gait_pct": [tidy(v) for v in self.gait_pct]}
 
 
 def map_knot_problem(phi: np.ndarray, gait: np.ndarray) -> str | None:

@@ -9,6 +9,7 @@ import numpy as np
 
 from .calibration_error import CalibrationError
 from .impedance import THETA_MAX_DEG
+from .numbers import tidy
 
 MIN_CONDITION_SAMPLES = 20
 """Fewest samples of a co-contraction condition (u_p > 0.5 > u_d, or the reverse) to trust its mean slope."""
@@ -37,7 +38,7 @@ class EmgCalibration:
         return cls(mva_gas, mva_ta, m_gas, m_ta, bisector(m_gas, m_ta), rest_gas, rest_ta)
 
     def to_dict(self) -> dict[str, float]:
-        return {k: float(v) for k, v in self.__dict__.items()}
+        return {k: tidy(v) for k, v in self.__dict__.items()}
 
 
 def normalise(env_gas: float, env_ta: float, cal: EmgCalibration) -> tuple[float, float]:
