@@ -21,7 +21,8 @@ def test_validate_ok_is_one_line(capsys, tmp_path, example_text):
     path.write_text(example_text)
     code, out, err = run(capsys, "validate", str(path))
     assert code == 0 and err == ""
-    assert out.splitlines() == [f"{path}: OK (Example Patient (synthetic), revision 1, pvitune/profile/v1)"]
+    revision = yaml.safe_load(example_text)["revision"]
+    assert out.splitlines() == [f"{path}: OK (Example Patient (synthetic), revision {revision}, pvitune/profile/v1)"]
 
 
 def test_validate_lists_each_problem_on_its_own_line(capsys, tmp_path, example_text):
