@@ -52,6 +52,8 @@ class TrialAnalysis:
     strides: StrideSet
     body_mass_kg: float
     band: str
+    mode: str | None = None
+    """The controller mode in force for most of the strides (None if the recording has no mode column)."""
     curves: dict[str, np.ndarray] = field(default_factory=dict)
     """name -> (strides x GRID_PCT) array: ankle_deg, torque_nm_per_kg, power_w_per_kg, u (when recorded)."""
 
@@ -127,4 +129,12 @@ def analyse(rec: Recording, name: str | None = None, body_mass_kg: float | None 
         peak_torque_nm_per_kg=_mean(-per_stride(strides, torque, np.nanmin)),
         peak_power_w_per_kg=_mean(per_stride(strides, power, np.nanmax)),
     )
-    return TrialAnalysis(metrics, strides, mass, band, curves)
+    return TrialAnalysis(metrics, strides, mass, band, _main_mode(rec, strides), curves)
+
+
+def _main_mode(rec: Recording, strides: StrideSet) -> str | None:
+    if "mode" not in rec.data.columns or not len(strides):
+        return None
+    inside = rec.data["mode"].to_numpy()[strides.stride_of_sample() >= 0]
+    values, counts = np.unique(inside.astype(str), return_counts=True)
+    return str(values[np.argmax(counts)])

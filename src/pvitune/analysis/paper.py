@@ -20,4 +20,5 @@ PAPER_RESULTS: dict[str, dict[str, float | None]] = {
                  "torque_rmse_nm_per_kg": 0.14, "peak_plantarflexion_deg": None, "peak_torque_nm_per_kg": 1.6,
                  "peak_power_w_per_kg": 2.0},
 }
-PAPER_NOTES = {("passive", "peak_power_w_per_kg"): "~30% of desired"}
+PAPER_NOTES = {("passive", "peak_power_w_per_kg"): "30%*"}
+PAPER_FOOTNOTE = "* the paper gives the passive peak power only as about 30 % of the desired"

@@ -51,6 +51,10 @@ def _figure(trials: list[TrialAnalysis], title: str):
                 continue
             mean = np.nanmean(curves, axis=0)
             sd = np.nanstd(curves, axis=0)
+            if key == "u" and a.mode != "hvc":
+                # decoded but not acting on the ankle outside hvc: a thin line, no band
+                ax.plot(GRID_PCT, mean, color=colour, lw=1.0, ls=":")
+                continue
             ax.fill_between(GRID_PCT, mean - 2 * sd, mean + 2 * sd, color=colour, alpha=0.18, lw=0)
             ax.plot(GRID_PCT, mean, color=colour, lw=2.0, label=label)
     for ax, (_, ylabel, _) in zip(axes, PANELS):
@@ -60,11 +64,12 @@ def _figure(trials: list[TrialAnalysis], title: str):
         ax.axhline(0.0, color="#b0b0b0", lw=0.8, zorder=0)
         ax.grid(alpha=0.3)
     axes[3].set_ylim(-1.05, 1.05)
+    axes[3].set_title("dotted: decoded, not applied (mode is not hvc)", fontsize=8, color="#555555")
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 5), frameon=False)
+    legend = fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 5), frameon=False,
+                        title=f"Mean \u00b1 2 SD over strides. Reference: {CITATION}.", title_fontsize=8)
+    legend.get_title().set_color("#555555")
     fig.suptitle(title, fontsize=12)
-    fig.text(0.995, 0.005, f"Mean \u00b1 2 SD over strides. Reference: {CITATION}.", ha="right", va="bottom",
-             fontsize=7.5, color="#555555")
     return fig
 
 
@@ -77,6 +82,8 @@ def save_fig5(trials: list[TrialAnalysis], out: str | Path, title: str = "Ankle 
         raise ValueError(f"plot file must end in .png or .html, not {out.name!r}")
     import matplotlib.pyplot as plt
 
+    order = list(TRIAL_STYLE)
+    trials = sorted(trials, key=lambda a: order.index(a.metrics.name) if a.metrics.name in order else len(order))
     fig = _figure(trials, title)
     out.parent.mkdir(parents=True, exist_ok=True)
     try:

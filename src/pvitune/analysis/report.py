@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from .metrics import TrialMetrics
-from .paper import PAPER_NOTES, PAPER_RESULTS
+from .paper import PAPER_FOOTNOTE, PAPER_NOTES, PAPER_RESULTS
 
 ROWS = (("strides", "strides", "{:.0f}"),
         ("gait_error_mean_pct", "gait % error, mean (%)", "{:.2f}"),
@@ -38,4 +38,6 @@ def format_table(trials: list[TrialMetrics], with_paper: bool = False) -> str:
     lines = [" " * label_w + "".join(f"  {head:>{w}}" for (head, _), w in zip(cols, widths))]
     for i, (_, label, _) in enumerate(ROWS):
         lines.append(f"{label:<{label_w}}" + "".join(f"  {cells[i]:>{w}}" for (_, cells), w in zip(cols, widths)))
+    if with_paper and any(c.endswith("*") for _, cells in cols for c in cells):
+        lines.append(PAPER_FOOTNOTE)
     return "\n".join(lines)
