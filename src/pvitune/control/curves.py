@@ -6,6 +6,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from .numbers import tidy
+from .table import UniformTable
 
 TABLE_STEP_PCT = 0.1
 _TABLE_N = int(round(100.0 / TABLE_STEP_PCT))
@@ -43,21 +44,13 @@ class PeriodicCurve:
         ext_p = np.concatenate((self.pct - 100.0, self.pct, self.pct + 100.0))
         ext_v = np.tile(self.value, 3)
         grid = np.arange(_TABLE_N + 1) * TABLE_STEP_PCT
-        self._table: list[float] = PchipInterpolator(ext_p, ext_v)(grid).tolist()
+        self._table = UniformTable(PchipInterpolator(ext_p, ext_v)(grid), 100.0)
 
     def __call__(self, s: float) -> float:
-        x = (s % 100.0) / TABLE_STEP_PCT
-        i = int(x)
-        if i >= _TABLE_N:
-            i = _TABLE_N - 1
-        t = self._table
-        return t[i] + (x - i) * (t[i + 1] - t[i])
+        return self._table(s)
 
     def evaluate(self, s: np.ndarray) -> np.ndarray:
-        x = np.mod(np.asarray(s, dtype=float), 100.0) / TABLE_STEP_PCT
-        i = np.minimum(x.astype(int), _TABLE_N - 1)
-        t = np.asarray(self._table)
-        return t[i] + (x - i) * (t[i + 1] - t[i])
+        return self._table.evaluate(s)
 
     def to_dict(self) -> dict[str, list[float]]:
         return {"pct": [tidy(x) for x in self.pct], "value": [tidy(x) for x in self.value]}

@@ -9,6 +9,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from .numbers import tidy
+from .table import UniformTable
 
 TABLE_STEP_DEG = 0.1
 _TABLE_N = int(round(360.0 / TABLE_STEP_DEG))
@@ -69,41 +70,24 @@ class PhaseMap:
         # Unwrap so the table falls by exactly 100 over 0..360 degrees of phi and blends across the wrap.
         g = np.mod(g, 100.0)
         g = g[0] - np.concatenate(([0.0], np.cumsum(np.mod(g[:-1] - g[1:], 100.0))))
-        self._table: list[float] = g.tolist()
+        self._table = UniformTable(g, 360.0)
         self._n_knots = n
 
     def __call__(self, phi: float) -> float:
         """Gait % in [0, 100) for phi in degrees (any real value; taken modulo 360)."""
-        x = (phi % 360.0) / TABLE_STEP_DEG
-        i = int(x)
-        if i >= _TABLE_N:
-            i = _TABLE_N - 1
-        t = self._table
-        g = t[i] + (x - i) * (t[i + 1] - t[i])
-        return g % 100.0
+        return self._table(phi) % 100.0
 
     def with_slope(self, phi: float) -> tuple[float, float]:
         """(gait %, gait % per degree of clockwise phi) at phi; the slope is large where phi barely moves."""
-        x = (phi % 360.0) / TABLE_STEP_DEG
-        i = int(x)
-        if i >= _TABLE_N:
-            i = _TABLE_N - 1
-        t = self._table
-        d = t[i + 1] - t[i]
-        return (t[i] + (x - i) * d) % 100.0, -d / TABLE_STEP_DEG
+        g, d = self._table.with_slope(phi)
+        return g % 100.0, -d
 
     def evaluate(self, phi: np.ndarray) -> np.ndarray:
-        x = np.mod(np.asarray(phi, dtype=float), 360.0) / TABLE_STEP_DEG
-        i = np.minimum(x.astype(int), _TABLE_N - 1)
-        t = np.asarray(self._table)
-        return np.mod(t[i] + (x - i) * (t[i + 1] - t[i]), 100.0)
+        return np.mod(self._table.evaluate(phi), 100.0)
 
     def slope_pct_per_deg(self, phi: np.ndarray) -> np.ndarray:
         """d(gait %)/d(-phi): how many gait % one degree of phi is worth (large where phi barely moves)."""
-        x = np.mod(np.asarray(phi, dtype=float), 360.0) / TABLE_STEP_DEG
-        i = np.minimum(x.astype(int), _TABLE_N - 1)
-        t = np.asarray(self._table)
-        return (t[i] - t[i + 1]) / TABLE_STEP_DEG
+        return -self._table.slope(phi)
 
     def to_dict(self) -> dict[str, list[float]]:
         return {"phi_deg": [tidy(v) for v in self.phi_deg], "gait_pct": [tidy(v) for v in self.gait_pct]}
