@@ -7,6 +7,8 @@ import math
 import signal
 import subprocess
 
+import pytest
+
 from pvitune.control.telemetry import FAULT_NAMES, TELEMETRY_FIELDS
 
 CONTRACT_FIELDS = TELEMETRY_FIELDS[:28]
@@ -67,17 +69,18 @@ def test_liveliness_lists_the_device_and_drops_it_when_it_stops(start_device, co
     assert device.device_id not in client.list_devices()
 
 
-def test_stats_json_prints_exactly_the_documented_object(start_device):
-    device = start_device("--duration", "1.5", "--stats-json", stdout=subprocess.PIPE)
+@pytest.mark.parametrize("rate", [220, 1000])
+def test_stats_json_prints_exactly_the_documented_object(start_device, rate):
+    device = start_device("--rate", str(rate), "--duration", "1.5", "--stats-json", stdout=subprocess.PIPE)
     out, _ = device.process.communicate(timeout=30)
     assert device.process.returncode == 0
     lines = out.decode().strip().splitlines()
     assert len(lines) == 1
     stats = json.loads(lines[0])
     assert list(stats) == STATS_KEYS
-    assert stats["target_hz"] == 220.0
+    assert stats["target_hz"] == float(rate)
     assert isinstance(stats["ticks"], int) and isinstance(stats["overruns"], int)
-    assert stats["ticks"] > 150  # ~1.5 s + the 0.2 s fade at 220 Hz: the loop ran, it was not stuck
+    assert stats["ticks"] > 0.7 * 1.5 * rate  # ~1.5 s + the 0.2 s fade: the loop ran, it was not stuck
     assert 0 <= stats["period_error_ms_p50"] <= stats["period_error_ms_p99"] <= stats["period_error_ms_max"]
 
 
