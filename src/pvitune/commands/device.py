@@ -37,6 +37,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--stats-json", action="store_true", help="print the loop statistics as one JSON object at exit")
     p.add_argument("--seed", type=int, default=0, help="virtual patient seed (sim backend)")
     p.add_argument("--osl-config", type=Path, metavar="FILE", help="OSL hardware settings YAML (osl backend)")
+    p.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                   help="run the control thread SCHED_FIFO at priority N (1-99; needs root or CAP_SYS_NICE)")
     p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     p.set_defaults(run=run)
 
@@ -54,11 +56,13 @@ def _options(args: argparse.Namespace):
         raise CommandError(str(exc)) from None
     if not 1.0 <= args.rate <= MAX_RATE_HZ:
         raise CommandError(f"--rate must be between 1 and {MAX_RATE_HZ:g} Hz, got {args.rate:g}")
+    if not 0 <= args.rt_priority <= 99:
+        raise CommandError(f"--rt-priority must be between 0 and 99, got {args.rt_priority}")
     if args.duration is not None and not args.duration > 0:
         raise CommandError(f"--duration must be > 0 s, got {args.duration:g}")
     return DeviceOptions(backend=args.backend, device_id=args.device_id, listen=args.listen or [DEFAULT_ENDPOINT],
                          connect=args.connect, rate_hz=args.rate, profile=args.profile, duration_s=args.duration,
-                         seed=args.seed, osl_config=args.osl_config)
+                         seed=args.seed, osl_config=args.osl_config, rt_priority=args.rt_priority)
 
 
 def run(args: argparse.Namespace) -> int:

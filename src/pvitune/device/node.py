@@ -81,16 +81,22 @@ class DeviceNode:
         self._events_pub = session.declare_publisher(
             keys.events(device_id), encoding=ENCODING, congestion_control=zenoh.CongestionControl.BLOCK,
             priority=zenoh.Priority.INTERACTIVE_HIGH)
-        self._queryables = [
-            session.declare_queryable(keys.status(device_id), self._answer_status),
-            session.declare_queryable(keys.config(device_id), self._answer_config),
-            session.declare_queryable(f"{keys.PREFIX}/{device_id}/cmd/**", self._answer_command),
-        ]
-        self._token = session.liveliness().declare_token(keys.alive(device_id))
+        self._queryables: list[zenoh.Queryable] = []
+        self._token: zenoh.LivelinessToken | None = None
         self._threads = [threading.Thread(target=self._publish_telemetry, name="pvitune-telemetry", daemon=True),
                          threading.Thread(target=self._monitor, name="pvitune-monitor", daemon=True)]
+
+    def open(self) -> None:
+        """Start publishing, then answer queries, then announce the device (so nothing is asked of a half-built one)."""
         for thread in self._threads:
             thread.start()
+        d = self.device_id
+        self._queryables = [
+            self.session.declare_queryable(keys.status(d), self._answer_status),
+            self.session.declare_queryable(keys.config(d), self._answer_config),
+            self.session.declare_queryable(f"{keys.PREFIX}/{d}/cmd/**", self._answer_command),
+        ]
+        self._token = self.session.liveliness().declare_token(keys.alive(d))
 
     # ---- called from anywhere ----
     def emit(self, kind: str, data: dict[str, Any]) -> None:
@@ -104,10 +110,12 @@ class DeviceNode:
         """Flush what is queued, publish a last status, withdraw the token and the queryables."""
         self._stop.set()
         for thread in self._threads:
-            thread.join(timeout_s)
+            if thread.is_alive():
+                thread.join(timeout_s)
         try:
             self._status_pub.put(encode(self.status()))
-            self._token.undeclare()
+            if self._token is not None:
+                self._token.undeclare()
             for q in self._queryables:
                 q.undeclare()
         except zenoh.ZError as exc:

@@ -7,6 +7,7 @@ over FADE_S on the control thread itself, then closes the backend; the session i
 from __future__ import annotations
 
 import logging
+import os
 import secrets
 import sys
 import threading
@@ -60,6 +61,8 @@ class DeviceOptions:
     """YAML settings of the OSL backend (osl backend; see docs/device.md)."""
     spin_s: float = SPIN_S
     lease_ms: int = LEASE_MS
+    rt_priority: int = 0
+    """SCHED_FIFO priority (1-99) for the control thread; 0 leaves the normal scheduler (needs CAP_SYS_NICE)."""
 
 
 def make_backend(options: DeviceOptions, body_mass_kg: float) -> Backend:
@@ -134,6 +137,12 @@ class DeviceRuntime:
         self.handoff.put((t_unix, record))
 
     def _control(self) -> None:
+        if self.options.rt_priority:
+            try:  # on Linux this applies to the calling thread only
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.options.rt_priority))
+            except (OSError, AttributeError) as exc:
+                log.warning("could not make the control thread real-time (SCHED_FIFO %d): %s",
+                            self.options.rt_priority, exc)
         try:
             self.loop.run(self._loop_stop)
         except BaseException as exc:  # noqa: BLE001 - report, then leave the hardware safe
@@ -174,7 +183,7 @@ class DeviceRuntime:
             config_version=record[_F["config_version"]] if record else c.version, faults=faults,
             fault_mask=fault_mask, uptime_s=round(time.monotonic() - self.started, 3), rate_hz=self.options.rate_hz,
             loop=self._loop_summary(), window_s=round(min(STATUS_WINDOW_S, self.stats.window_s()), 3),
-            telemetry=TelemetryCounters(self.node.published if hasattr(self, "node") else 0, self.handoff.dropped),
+            telemetry=TelemetryCounters(self.node.published, self.handoff.dropped),
             sim=self.backend.sim_state(), software=f"pvitune {__version__}")
         return asdict(status)
 
@@ -182,6 +191,7 @@ class DeviceRuntime:
     def start(self) -> None:
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         self._thread.start()
+        self.node.open()
         self._emit("started", {"instance": self.instance, "backend": self.backend.name,
                                "mode": self.controller.mode})
         log.info("device %s (%s backend) at %g Hz, listening on %s%s", self.options.device_id, self.backend.name,
