@@ -16,7 +16,6 @@ class TelemetryHandoff:
         self._ready = threading.Event()
         self.dropped = 0
         """Records discarded because the queue was full (the publisher thread fell behind)."""
-        self.put_count = 0
 
     def put(self, item: tuple) -> None:
         """Control thread: hand over one record; never blocks."""
@@ -24,7 +23,6 @@ class TelemetryHandoff:
         if len(q) == q.maxlen:
             self.dropped += 1
         q.append(item)
-        self.put_count += 1
         self._ready.set()
 
     def take_all(self, timeout: float) -> list[tuple]:

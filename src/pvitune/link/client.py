@@ -1,6 +1,6 @@
 """`DeviceClient`: what dashboards and scripts use to watch and tune one device over Zenoh.
 
-Three threads of its own, none of them Zenoh's: telemetry is received into a Zenoh `RingChannel` and drained by
+Two threads of its own, besides Zenoh's: telemetry is received into a Zenoh `RingChannel` and drained by
 the client's receiver thread into a bounded buffer (a slow consumer loses old samples, the device never feels
 back-pressure); liveliness, status and events go through a queue to the supervisor thread, which tracks the
 connection, resynchronises config and status when the device (re)appears, and runs the user's callbacks.
