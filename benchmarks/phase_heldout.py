@@ -1,0 +1,174 @@
+"""Held-out check of `pvitune phase calibrate` / `phase evaluate` on independently generated walkers.
+
+Why: issue 2 judges the phase estimators on recordings the project has not seen (other walkers, speeds, noise).
+Each walker of each scenario (tests/heldout/walkers.py, numpy/pandas only) is calibrated on its own 15-stride walk
+and evaluated on a separate 32-40 s trial, by running the CLI as a user would, once with `--method paper` and once
+with the default `fused`. Prints one JSON object: per scenario and overall the median over walkers of the mean and
+max circular error (and the worst walker), CLI failures, stride-count mismatches, and the fraction of scenarios
+meeting the targets (fused: mean <= 1.0 %, max <= 4 %; paper: mean <= 1.6 %).
+
+    .venv/bin/python benchmarks/phase_heldout.py [--walkers 8] [--scenarios clean raw_100hz ...] [--jobs 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import subprocess
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+PVITUNE = ROOT / ".venv" / "bin" / "pvitune"
+METHODS = ("paper", "fused")
+TARGETS = {"fused_mean_pct": 1.0, "fused_max_pct": 4.0, "paper_mean_pct": 1.6}
+
+
+def load_walkers():
+    """tests/heldout/walkers.py as a module (it is not an installed package)."""
+    spec = importlib.util.spec_from_file_location("heldout_walkers", ROOT / "tests" / "heldout" / "walkers.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+walkers = load_walkers()
+
+
+@dataclass
+class MethodResult:
+    """One method on one walker: the CLI's figures or why it failed."""
+
+    mean: float | None = None
+    max: float | None = None
+    strides: int | None = None
+    error: str | None = None
+
+
+@dataclass
+class WalkerResult:
+    scenario: str
+    index: int
+    strides_in_recording: int | None
+    methods: dict[str, MethodResult] = field(default_factory=dict)
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([str(PVITUNE), *args], capture_output=True, text=True, timeout=300)
+
+
+def run_method(cal: Path, ev: Path, method: str, filter_ms: float | None, folder: Path) -> MethodResult:
+    """Calibrate with `--method` and evaluate the held-out trial with it."""
+    extra = [] if filter_ms is None else ["--filter-velocity-ms", str(filter_ms)]
+    yaml_path = folder / f"cal_{method}.yaml"
+    done = run_cli("phase", "calibrate", str(cal), "-o", str(yaml_path), "--method", method, *extra)
+    if done.returncode != 0:
+        return MethodResult(error=f"calibrate rc={done.returncode}: {done.stderr.strip()[-300:]}")
+    done = run_cli("phase", "evaluate", str(ev), "--calibration", str(yaml_path), "--json", "--method", method, *extra)
+    if done.returncode != 0:
+        return MethodResult(error=f"evaluate rc={done.returncode}: {done.stderr.strip()[-300:]}")
+    try:
+        report = json.loads(done.stdout)
+        return MethodResult(float(report["mean_abs_error_pct"]), float(report["max_abs_error_pct"]),
+                            int(report["strides"]))
+    except (ValueError, KeyError, TypeError) as exc:
+        return MethodResult(error=f"evaluate --json unreadable ({exc}): {done.stdout[:200]!r}")
+
+
+def run_walker(scenario: str, index: int, keep: Path | None) -> WalkerResult:
+    case = walkers.make_case(scenario, index)
+    with tempfile.TemporaryDirectory(prefix="pvitune_heldout_") as tmp:
+        folder = (keep or Path(tmp)) / scenario / str(index)
+        cal, ev = walkers.write_case(case, folder, seed=1000 * index + 17)
+        frame = pd.read_parquet(ev) if ev.suffix == ".parquet" else pd.read_csv(ev)
+        expected = walkers.true_strides(frame) if "heel_strike" in frame else None
+        result = WalkerResult(scenario, index, expected)
+        for method in METHODS:
+            result.methods[method] = run_method(cal, ev, method, case.filter_ms, folder)
+    return result
+
+
+def summarise(results: list[WalkerResult]) -> dict:
+    """Medians (and worst) over walkers per method; failures listed."""
+    out: dict = {"walkers": len(results)}
+    for method in METHODS:
+        ok = [r.methods[method] for r in results if r.methods[method].error is None]
+        means = np.array([m.mean for m in ok])
+        maxes = np.array([m.max for m in ok])
+        out[method] = {
+            "mean_pct_median": round(float(np.median(means)), 3) if ok else None,
+            "max_pct_median": round(float(np.median(maxes)), 3) if ok else None,
+            "mean_pct_worst": round(float(means.max()), 3) if ok else None,
+            "max_pct_worst": round(float(maxes.max()), 3) if ok else None,
+            "failed": len(results) - len(ok),
+        }
+    return out
+
+
+def meets(summary: dict) -> dict[str, bool]:
+    fused, paper = summary["fused"], summary["paper"]
+    fused_ok = (fused["failed"] == 0 and fused["mean_pct_median"] is not None
+                and fused["mean_pct_median"] <= TARGETS["fused_mean_pct"]
+                and fused["max_pct_median"] <= TARGETS["fused_max_pct"])
+    paper_ok = (paper["failed"] == 0 and paper["mean_pct_median"] is not None
+                and paper["mean_pct_median"] <= TARGETS["paper_mean_pct"])
+    return {"fused": bool(fused_ok), "paper": bool(paper_ok)}
+
+
+def problems(results: list[WalkerResult]) -> list[str]:
+    """CLI failures and evaluations that scored a different number of strides than the recording holds."""
+    found = []
+    for r in results:
+        for method, m in r.methods.items():
+            if m.error is not None:
+                found.append(f"{r.scenario}[{r.index}] {method}: {m.error}")
+            elif r.strides_in_recording is not None and m.strides != r.strides_in_recording:
+                found.append(f"{r.scenario}[{r.index}] {method}: scored {m.strides} strides, "
+                             f"recording has {r.strides_in_recording} heel-strike-to-heel-strike intervals")
+    return found
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--walkers", type=int, default=8)
+    parser.add_argument("--scenarios", nargs="*", default=list(walkers.SCENARIOS), choices=walkers.SCENARIOS)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--keep", type=Path, default=None, help="keep recordings and calibrations here")
+    args = parser.parse_args(argv)
+
+    jobs = [(s, i) for s in args.scenarios for i in range(args.walkers)]
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        results = list(pool.map(lambda job: run_walker(*job, args.keep), jobs))
+
+    per_scenario = {}
+    for scenario in args.scenarios:
+        summary = summarise([r for r in results if r.scenario == scenario])
+        summary["meets_targets"] = meets(summary)
+        per_scenario[scenario] = summary
+    report = {
+        "targets": TARGETS,
+        "walkers_per_scenario": args.walkers,
+        "scenarios": per_scenario,
+        "overall": summarise(results),
+        "fraction_of_scenarios_meeting": {
+            method: round(sum(s["meets_targets"][method] for s in per_scenario.values()) / len(per_scenario), 3)
+            for method in METHODS
+        },
+        "per_walker": {f"{r.scenario}[{r.index}]": {m: [v.mean, v.max, v.strides] if v.error is None else v.error
+                                                    for m, v in r.methods.items()} for r in results},
+        "problems": problems(results),
+    }
+    print(json.dumps(report, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
