@@ -85,8 +85,7 @@ class VirtualPatient:
         self._fb_w2, self._fb_2zw = w * w, 2.0 * mechanics.tibia_feedback_damping_ratio * w
         self._dev = self._dev_rate = 0.0  # tibia deviation caused by actuation, deg and deg/s
         self._activity = activity
-        self._intent = DEFAULT_INTENT
-        self.set_activity(intent=intent)
+        self._intent = _check_intent(intent)
         self._activity_t0 = 0.0
         self._blend = (0.0, 0.0, 0.0, 0.0)  # tibia, load, target offsets at the last change, and its time
         self._walk.start(0.0)
@@ -156,11 +155,9 @@ class VirtualPatient:
         The optional gains say that the actuator runs an impedance loop onboard around the sampled state (as the
         OSL's actuator does when it is sent impedance commands): pass the controller's effective K and B (Nm/deg,
         Nm s/deg) so heavy damping such as the paper's passive controller acts continuously rather than once per
-        period. Without them the torque is held for the period, which is only stable for damping well below
-        2 J rate_hz (about 0.2 Nm s/deg here).
+        period. Without them the torque is held for the period, which is only stable for damping below
+        2 J rate_hz (about 0.8 Nm s/deg with the foot in the air; the paper's passive needs 5.6 at 75 kg).
         """
-        if self._closed:
-            raise RuntimeError("virtual patient is closed")
         for name, v in (("torque_nm", torque_nm), ("stiffness_nm_per_deg", stiffness_nm_per_deg),
                         ("damping_nms_per_deg", damping_nms_per_deg)):
             if not math.isfinite(v):
@@ -242,11 +239,11 @@ class VirtualPatient:
         return carried - toe, toe
 
     def _state(self) -> tuple[_Body, SensorSample]:
+        if self._closed:
+            raise RuntimeError("virtual patient is closed")
         c = self._cached
         if c is not None and c[0] == self._tick:
             return c[1], c[2]
-        if self._closed:
-            raise RuntimeError("virtual patient is closed")
         t = self.t
         body = self._body(t)
         g, s = self._gauss, self.sens
