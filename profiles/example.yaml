@@ -78,7 +78,7 @@ controller:
     damping: 0.075
     theta_eq_deg: 0.0
   limits:
-    torque_nm: 80.0
+    torque_nm: 120.0
     theta_max_deg: 15.0
     soft_stop_deg: 13.0
     soft_stop_nm_per_deg: 15.0

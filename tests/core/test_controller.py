@@ -109,3 +109,17 @@ def test_estop_latches_until_set_mode():
     ctl.set_mode("passive")
     tau, rec = ctl.tick(sample(t=1.0))
     assert tau != 0.0 and not rec[FIELD_INDEX["faults"]] & FAULT_ESTOP
+
+
+def test_actuator_gains_follow_the_torque_law():
+    ctl = Controller(config_from_dict(merge(default_config_dict(), {"limits": {"torque_nm": 30.0}})))
+    ctl.tick(sample(ankle=1.0, ankle_vel=0.0))
+    assert ctl.gains == (pytest.approx(0.09 * 75), pytest.approx(0.075 * 75))
+    ctl.tick(sample(ankle=14.0, ankle_vel=0.0))  # clamped: not an impedance law any more
+    assert ctl.gains == (0.0, 0.0)
+    soft = Controller(config_from_dict(merge(default_config_dict(), {"passive": {"damping": 0.0}})))
+    soft.tick(sample(ankle=13.5, ankle_vel=0.0))
+    assert soft.gains == (pytest.approx(0.09 * 75 + 15.0), 0.0)  # the soft stop's spring is part of the law
+    soft.estop()
+    soft.tick(sample(ankle=1.0))
+    assert soft.gains == (0.0, 0.0)

@@ -47,7 +47,7 @@ class LocalDevice:
         for _ in range(int(seconds * RATE)):
             s = self.patient.read()
             tau, rec = self.controller.tick(s, s.t)
-            self.patient.write_torque(tau, rec[19], rec[20])
+            self.patient.write_torque(tau, *self.controller.gains)
             out.append(as_dict(rec))
         return out
 

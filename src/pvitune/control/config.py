@@ -68,8 +68,9 @@ class PassiveGains:
 
 @dataclass(frozen=True)
 class Limits:
-    torque_nm: float = 80.0
-    """Commanded torque is clamped to +-this."""
+    torque_nm: float = 120.0
+    """Commanded torque is clamped to +-this (120 Nm: the paper's 1.6 Nm/kg HVC peak at 75 kg; the reference's
+    peak plantarflexor moment is 1.14 Nm/kg, 86 Nm at 75 kg)."""
     theta_max_deg: float = THETA_MAX_DEG
     """Range of motion (OSL v1: 15 deg); also theta_max of the volitional law."""
     soft_stop_deg: float = 13.0

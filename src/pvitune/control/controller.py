@@ -84,6 +84,10 @@ class Controller:
         self._estop_request = False
         self.estopped = False
         self._good_ticks = RECOVERY_TICKS
+        self.gains: tuple[float, float] = (0.0, 0.0)
+        """Stiffness (Nm/deg) and damping (Nm s/deg) behind the last torque, for actuators that keep applying the
+        impedance law between ticks (the virtual patient, an impedance-mode drive): zero when the torque is not an
+        impedance law (off, estop, a fault zeroed it, or it was clamped); includes the soft stop's spring."""
         self._install(config, version)
         problem = mode_problem(mode, config)
         if problem:
@@ -211,27 +215,30 @@ class Controller:
                 tau_vc = -k * (lim.theta_max_deg - abs(theq)) * u
         else:
             k, b, theq = self._passive
+        gain_k, gain_b = 0.0, 0.0
         if faults & FAULT_ANKLE or mode == "off":
             tau_pvic = tau_vc = tau = 0.0
         else:
+            gain_k, gain_b = k, b
             tau_pvic = -k * (ankle - theq) - b * ankle_vel
             tau = tau_pvic + tau_vc
             soft = lim.soft_stop_deg
             if ankle > soft:
                 tau -= lim.soft_stop_nm_per_deg * (ankle - soft)
                 faults |= FAULT_SOFT_STOP
+                gain_k += lim.soft_stop_nm_per_deg
             elif ankle < -soft:
                 tau += lim.soft_stop_nm_per_deg * (-soft - ankle)
                 faults |= FAULT_SOFT_STOP
+                gain_k += lim.soft_stop_nm_per_deg
             tmax = lim.torque_nm
-            if tau > tmax:
-                tau = tmax
+            if tau > tmax or tau < -tmax:
+                tau = tmax if tau > 0 else -tmax
                 faults |= FAULT_TORQUE_CLAMPED
-            elif tau < -tmax:
-                tau = -tmax
-                faults |= FAULT_TORQUE_CLAMPED
+                gain_k = gain_b = 0.0
         if self.estopped:
             faults |= FAULT_ESTOP
+        self.gains = (gain_k, gain_b)
         measured = s.torque_nm if isfinite(s.torque_nm) else tau
         power = measured * ankle_vel * _DEG2RAD if isfinite(ankle_vel) else 0.0
         self.seq += 1

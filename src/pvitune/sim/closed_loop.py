@@ -5,31 +5,8 @@ from __future__ import annotations
 import pandas as pd
 
 from ..control.controller import Controller
-from ..control.telemetry import (FAULT_ANKLE, FAULT_ESTOP, FAULT_SOFT_STOP, FAULT_TORQUE_CLAMPED, FIELD_INDEX,
-                                 TELEMETRY_FIELDS)
+from ..control.telemetry import FIELD_INDEX, TELEMETRY_FIELDS
 from .patient import VirtualPatient
-
-_I_MODE = FIELD_INDEX["mode"]
-_I_K = FIELD_INDEX["stiffness_nm_per_deg"]
-_I_B = FIELD_INDEX["damping_nms_per_deg"]
-_I_FAULTS = FIELD_INDEX["faults"]
-_NO_IMPEDANCE = FAULT_ANKLE | FAULT_ESTOP | FAULT_TORQUE_CLAMPED
-
-
-def onboard_gains(record: tuple, soft_stop_nm_per_deg: float) -> tuple[float, float]:
-    """The effective K (Nm/deg) and B (Nm s/deg) behind a tick's torque, for `VirtualPatient.write_torque`.
-
-    Zero when the torque is not an impedance law (mode off, a fault zeroed it, or it was clamped); the soft stop's
-    spring is added while it is engaged.
-    """
-    faults = record[_I_FAULTS]
-    if record[_I_MODE] == "off" or faults & _NO_IMPEDANCE:
-        return 0.0, 0.0
-    k = record[_I_K]
-    if faults & FAULT_SOFT_STOP:
-        k += soft_stop_nm_per_deg
-    return k, record[_I_B]
-
 
 class ClosedLoop:
     """One control tick at a time: read the patient, tick the controller, write the torque back."""
@@ -43,13 +20,11 @@ class ClosedLoop:
         vp, ctl = self.patient, self.controller
         n = int(round(seconds * vp.rate_hz))
         read, write, tick = vp.read, vp.write_torque, ctl.tick
-        soft = ctl.config.limits.soft_stop_nm_per_deg
         out = []
         append = out.append
         for _ in range(n):
             tau, rec = tick(read())
-            k, b = onboard_gains(rec, soft)
-            write(tau, k, b)
+            write(tau, *ctl.gains)
             append(rec)
         return out
 
