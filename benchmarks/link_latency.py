@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
 import time
 
@@ -31,7 +32,7 @@ def percentiles_ms(values_s: list[float]) -> dict:
 
 
 def measure(rate: float, seconds: float, commands: int) -> dict:
-    device = spawn_device(f"lat{int(rate)}", args=["--rate", str(rate)])
+    device = spawn_device(f"lat{int(rate)}", args=["--rate", str(rate)], stderr=subprocess.DEVNULL)
     try:
         with DeviceClient([device.endpoint], device.device_id, wait=15, telemetry_buffer=1 << 16) as client:
             latencies: list[float] = []

@@ -61,7 +61,7 @@ class DeviceNode:
 
     def __init__(self, session: zenoh.Session, device_id: str, handoff: TelemetryHandoff,
                  commands: CommandHandler, status_source: Callable[[list[str], int], dict[str, Any]],
-                 loop_state: Callable[[], tuple[tuple | None, int]], express: bool = True) -> None:
+                 loop_state: Callable[[], tuple[tuple | None, int]]) -> None:
         self.session = session
         self.device_id = device_id
         self.handoff = handoff
@@ -74,7 +74,7 @@ class DeviceNode:
         self.published = 0
         self._telemetry_pub = session.declare_publisher(
             keys.telemetry(device_id), encoding=ENCODING, congestion_control=zenoh.CongestionControl.DROP,
-            priority=zenoh.Priority.DATA, express=express)
+            priority=zenoh.Priority.DATA, express=False)  # batched: express samples need a queue slot each
         self._status_pub = session.declare_publisher(
             keys.status(device_id), encoding=ENCODING, congestion_control=zenoh.CongestionControl.DROP,
             priority=zenoh.Priority.INTERACTIVE_HIGH)

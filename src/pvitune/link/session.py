@@ -16,6 +16,9 @@ import zenoh
 
 LEASE_MS = 1000
 """`transport/link/tx/lease`: a peer silent this long is dropped (keep-alives go every lease/4)."""
+DATA_QUEUE_BATCHES = 4
+"""`transport/link/tx/queue/size/data` (Zenoh's default 2): room for a few batches of telemetry while Zenoh's
+transmit thread waits for a CPU, before DROP congestion control discards samples."""
 RETRY_INIT_MS = 100
 RETRY_MAX_MS = 1000
 
@@ -35,6 +38,7 @@ def zenoh_config(listen: Sequence[str] = (), connect: Sequence[str] = (), lease_
     conf.insert_json5("connect/retry", json.dumps({"period_init_ms": RETRY_INIT_MS, "period_max_ms": RETRY_MAX_MS,
                                                    "period_increase_factor": 2}))
     conf.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
+    conf.insert_json5("transport/link/tx/queue/size/data", str(DATA_QUEUE_BATCHES))
     return conf
 
 
