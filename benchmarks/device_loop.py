@@ -3,8 +3,9 @@
 Same run, same machine, same work per tick (virtual patient read, controller tick, torque write), same measurement
 (LoopStatsRecorder on every tick start). SoftRealtimeLoop runs in its default mode and with
 `maintain_original_phase=True`. Then the whole device process (`pvitune device --duration S --stats-json`, with a
-client subscribed to its telemetry) at both rates. Prints one JSON object; `ratio_*` are ours / SoftRealtimeLoop's
-(< 1 is better for us). Usage: python benchmarks/device_loop.py [--seconds S]
+client subscribed to its telemetry) at both rates. All of it once on the normal scheduler (the device with
+`--rt-priority 0`) and, if permitted, once more with everything SCHED_FIFO. Prints one JSON object; `ratio_*` are
+ours / SoftRealtimeLoop's (< 1 is better for us). Usage: python benchmarks/device_loop.py [--seconds S] [--rt-priority N]
 """
 
 from __future__ import annotations
@@ -72,9 +73,10 @@ def summary(stats: LoopStatsRecorder) -> dict:
     return s
 
 
-def run_device(rate: float, seconds: float) -> dict:
+def run_device(rate: float, seconds: float, rt_priority: int) -> dict:
     device = spawn_device(f"bench{int(rate)}", args=["--rate", str(rate), "--duration", str(seconds),
-                                                   "--stats-json"], stdout=subprocess.PIPE,
+                                                   "--stats-json", "--rt-priority", str(rt_priority)],
+                          stdout=subprocess.PIPE,
                           stderr=subprocess.DEVNULL)
     with DeviceClient([device.endpoint], device.device_id, wait=15):
         out, _ = device.process.communicate(timeout=seconds + 60)
@@ -87,24 +89,45 @@ def ratio(a: float, b: float) -> float | None:
     return round(a / b, 3) if b else None
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--seconds", type=float, default=5.0)
-    args = parser.parse_args()
-    result: dict = {"seconds_per_run": args.seconds, "period_error": "|tick start - previous tick start - 1/rate|",
-                    "load_average_before": [round(x, 2) for x in os.getloadavg()]}
+def run_all(seconds: float, rt_priority: int) -> dict:
+    if rt_priority:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(rt_priority))
+    result: dict = {"load_average_before": [round(x, 2) for x in os.getloadavg()]}
     for rate in RATES:
-        ours = run_ours(rate, args.seconds)
-        srl = run_srl(rate, args.seconds, maintain_phase=False)
-        srl_phase = run_srl(rate, args.seconds, maintain_phase=True)
+        ours = run_ours(rate, seconds)
+        srl = run_srl(rate, seconds, maintain_phase=False)
+        srl_phase = run_srl(rate, seconds, maintain_phase=True)
         result[f"{int(rate)}hz"] = {
             "pvitune_loop": ours, "soft_realtime_loop": srl, "soft_realtime_loop_phase": srl_phase,
             "ratio_rate_error": ratio(ours["rate_error_pct"], srl["rate_error_pct"]),
             "ratio_p99_period_error": ratio(ours["period_error_ms_p99"], srl["period_error_ms_p99"]),
             "ratio_rate_error_vs_phase": ratio(ours["rate_error_pct"], srl_phase["rate_error_pct"]),
             "ratio_p99_period_error_vs_phase": ratio(ours["period_error_ms_p99"], srl_phase["period_error_ms_p99"]),
-            "device_process": run_device(rate, args.seconds),
+            "device_process": run_device(rate, seconds, rt_priority),
         }
+    return result
+
+
+def fifo_allowed(priority: int) -> bool:
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError):
+        return False
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    return True
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--rt-priority", type=int, default=50,
+                        help="second pass with every loop (ours, SoftRealtimeLoop's, the device's) SCHED_FIFO at "
+                             "this priority, if permitted; 0: skip it")
+    args = parser.parse_args()
+    result: dict = {"seconds_per_run": args.seconds, "period_error": "|tick start - previous tick start - 1/rate|",
+                    "default_scheduler": run_all(args.seconds, 0)}
+    if args.rt_priority and fifo_allowed(args.rt_priority):
+        result[f"sched_fifo_{args.rt_priority}"] = run_all(args.seconds, args.rt_priority)
     json.dump(result, sys.stdout, indent=1)
     print()
 

@@ -37,8 +37,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--stats-json", action="store_true", help="print the loop statistics as one JSON object at exit")
     p.add_argument("--seed", type=int, default=0, help="virtual patient seed (sim backend)")
     p.add_argument("--osl-config", type=Path, metavar="FILE", help="OSL hardware settings YAML (osl backend)")
-    p.add_argument("--rt-priority", type=int, default=0, metavar="N",
-                   help="run the control thread SCHED_FIFO at priority N (1-99; needs root or CAP_SYS_NICE)")
+    p.add_argument("--rt-priority", type=int, default=50, metavar="N",
+                   help="SCHED_FIFO priority of the control thread, 1-99 (default 50; the other threads run one "
+                        "below); 0: normal scheduler. Needs root or CAP_SYS_NICE, else the device warns and runs anyway")
     p.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     p.set_defaults(run=run)
 

@@ -40,6 +40,8 @@ SWITCH_INTERVAL_S = 0.0005
 STATUS_WINDOW_S = 10.0
 STATS_REFRESH_S = 1.0
 SESSION_CLOSE_S = 2.0
+MAX_STATS_WINDOW = 1 << 22
+"""Ticks of timing history kept at most (64 MB); --stats-json percentiles cover the last this many."""
 _F = FIELD_INDEX
 _MODE, _FAULTS, _TORQUE_CMD = FIELD_INDEX["mode"], FIELD_INDEX["faults"], FIELD_INDEX["torque_cmd_nm"]
 
@@ -61,8 +63,17 @@ class DeviceOptions:
     """YAML settings of the OSL backend (osl backend; see docs/device.md)."""
     spin_s: float = SPIN_S
     lease_ms: int = LEASE_MS
-    rt_priority: int = 0
-    """SCHED_FIFO priority (1-99) for the control thread; 0 leaves the normal scheduler (needs CAP_SYS_NICE)."""
+    rt_priority: int = 50
+    """SCHED_FIFO priority (1-99) of the control thread, the device's other threads one below; 0: the normal
+    scheduler. Needs root or CAP_SYS_NICE; without them the device runs (and says so) on the normal scheduler."""
+
+
+def _make_realtime(priority: int, what: str) -> None:
+    """SCHED_FIFO for the calling thread (Linux: per thread; threads it creates later inherit it)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        log.warning("could not make %s real-time (SCHED_FIFO %d): %s", what, priority, exc)
 
 
 def make_backend(options: DeviceOptions, body_mass_kg: float) -> Backend:
@@ -84,15 +95,19 @@ class DeviceRuntime:
         self.options = options
         keys.check_device_id(options.device_id)
         cfg = config_from_dict(config if config is not None else default_config_dict())
+        if options.rt_priority:
+            # Every thread created from here on (Zenoh's, the publisher, the monitor) inherits this, one below the
+            # control thread: none of them can be starved by other processes while it holds the GIL.
+            _make_realtime(max(1, options.rt_priority - 1), "the device's threads")
         self.instance = secrets.token_hex(6)
         self.started = time.monotonic()
         self.backend = make_backend(options, cfg.body_mass_kg)
         try:
             mode = "passive" if self.backend.can_walk else "off"
             self.controller = Controller(cfg, options.rate_hz, mode=mode, version=1)
-            window = 1 << 16
+            window = 1 << 16  # ~5 min at 220 Hz; --duration runs keep every tick (up to ~70 min at 1000 Hz)
             if options.duration_s:
-                window = max(window, int(options.duration_s * options.rate_hz * 1.1) + 16)
+                window = min(max(window, int(options.duration_s * options.rate_hz * 1.1) + 16), MAX_STATS_WINDOW)
             self.stats = LoopStatsRecorder(options.rate_hz, window)
             self.loop = RealtimeLoop(options.rate_hz, self._step, self.stats, options.spin_s)
             self.handoff = TelemetryHandoff()
@@ -138,11 +153,7 @@ class DeviceRuntime:
 
     def _control(self) -> None:
         if self.options.rt_priority:
-            try:  # on Linux this applies to the calling thread only
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.options.rt_priority))
-            except (OSError, AttributeError) as exc:
-                log.warning("could not make the control thread real-time (SCHED_FIFO %d): %s",
-                            self.options.rt_priority, exc)
+            _make_realtime(self.options.rt_priority, "the control thread")
         try:
             self.loop.run(self._loop_stop)
         except BaseException as exc:  # noqa: BLE001 - report, then leave the hardware safe
