@@ -5,7 +5,7 @@ client's receiver thread (after JSON decoding) minus the sample's `t_unix` (take
 tick, so it includes the tick's own work); both ends read the same host clock. Loss = sequence numbers missing
 among those expected while subscribed. Round trip = `command()` call to decoded reply, for `ping` (no work) and
 `set_mode passive` (validated and posted to the controller). Prints one JSON object.
-Usage: python benchmarks/link_latency.py [--seconds S] [--commands N]
+Usage: python benchmarks/link_latency.py [--seconds S] [--commands N] [--rt-priority N]
 """
 
 from __future__ import annotations
@@ -31,8 +31,9 @@ def percentiles_ms(values_s: list[float]) -> dict:
             "max_ms": round(float(a.max()), 4), "n": int(a.size)}
 
 
-def measure(rate: float, seconds: float, commands: int) -> dict:
-    device = spawn_device(f"lat{int(rate)}", args=["--rate", str(rate)], stderr=subprocess.DEVNULL)
+def measure(rate: float, seconds: float, commands: int, rt_priority: int) -> dict:
+    device = spawn_device(f"lat{int(rate)}", args=["--rate", str(rate), "--rt-priority", str(rt_priority)],
+                          stderr=subprocess.DEVNULL)
     try:
         with DeviceClient([device.endpoint], device.device_id, wait=15, telemetry_buffer=1 << 16) as client:
             latencies: list[float] = []
@@ -73,9 +74,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seconds", type=float, default=5.0)
     parser.add_argument("--commands", type=int, default=300)
+    parser.add_argument("--rt-priority", type=int, default=50,
+                        help="SCHED_FIFO priority for the device and for this client (its threads inherit it); "
+                             "0: normal scheduler")
     args = parser.parse_args()
-    result = {"load_average_before": [round(x, 2) for x in os.getloadavg()]}
-    result.update({f"{int(rate)}hz": measure(rate, args.seconds, args.commands) for rate in RATES})
+    priority = args.rt_priority
+    if priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except OSError:
+            priority = 0
+    result = {"scheduler": f"SCHED_FIFO {priority}" if priority else "default",
+              "load_average_before": [round(x, 2) for x in os.getloadavg()]}
+    result.update({f"{int(rate)}hz": measure(rate, args.seconds, args.commands, priority) for rate in RATES})
     json.dump(result, sys.stdout, indent=1)
     print()
 
