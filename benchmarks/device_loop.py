@@ -39,8 +39,8 @@ def make_step(rate: float):
 
     def step(_start: float) -> None:
         sample = backend.read()
-        torque, record = controller.tick(sample)
-        backend.write_torque(torque, record[19], record[20])
+        torque, _record = controller.tick(sample)
+        backend.write_torque(torque, *controller.gains)
 
     return step
 

@@ -19,7 +19,7 @@ from typing import Any
 from .. import __version__
 from ..control.config import config_from_dict
 from ..control.controller import Controller
-from ..control.telemetry import FAULT_ANKLE, FIELD_INDEX
+from ..control.telemetry import FIELD_INDEX
 from ..defaults import default_config_dict
 from ..link import keys
 from ..link.messages import LoopStats, Status, TelemetryCounters
@@ -42,8 +42,7 @@ STATS_REFRESH_S = 1.0
 SESSION_CLOSE_S = 2.0
 MAX_STATS_WINDOW = 1 << 22
 """Ticks of timing history kept at most (64 MB); --stats-json percentiles cover the last this many."""
-_F = FIELD_INDEX
-_MODE, _FAULTS, _TORQUE_CMD = FIELD_INDEX["mode"], FIELD_INDEX["faults"], FIELD_INDEX["torque_cmd_nm"]
+_FAULTS, _TORQUE_CMD = FIELD_INDEX["faults"], FIELD_INDEX["torque_cmd_nm"]
 
 
 @dataclass
@@ -133,10 +132,9 @@ class DeviceRuntime:
         backend = self.backend
         sample = backend.read()
         clock = backend.clock
-        torque, record = self.controller.tick(sample, clock() if clock is not None else None)
-        k, b = record[_F["stiffness_nm_per_deg"]], record[_F["damping_nms_per_deg"]]
-        if record[_MODE] == "off" or record[_FAULTS] & FAULT_ANKLE:
-            k = b = 0.0  # off, estop or no ankle data: no impedance either
+        controller = self.controller
+        torque, record = controller.tick(sample, clock() if clock is not None else None)
+        k, b = controller.gains  # zero unless the torque is an impedance law the actuator may keep applying
         if self._stopping.is_set():
             if self._fade_t0 is None:
                 self._fade_t0 = start
@@ -189,9 +187,9 @@ class DeviceRuntime:
         record, c = self.last_record, self.controller
         status = Status(
             t=time.time(), device_id=self.options.device_id, instance=self.instance, backend=self.backend.name,
-            can_walk=self.backend.can_walk, mode=record[_F["mode"]] if record else c.mode,
+            can_walk=self.backend.can_walk, mode=record[FIELD_INDEX["mode"]] if record else c.mode,
             mode_requested=self.commands.mode_requested, estopped=c.estopped,
-            config_version=record[_F["config_version"]] if record else c.version, faults=faults,
+            config_version=record[FIELD_INDEX["config_version"]] if record else c.version, faults=faults,
             fault_mask=fault_mask, uptime_s=round(time.monotonic() - self.started, 3), rate_hz=self.options.rate_hz,
             loop=self._loop_summary(), window_s=round(min(STATUS_WINDOW_S, self.stats.window_s()), 3),
             telemetry=TelemetryCounters(self.node.published, self.handoff.dropped),
