@@ -12,6 +12,9 @@ from pvitune.device.osl_settings import load_osl_settings, settings_from_dict
 from pvitune.device.transmission import LinearTransmission, TableTransmission, transmission_from_dict
 
 
+IDENTITY = [[float(i == j) for j in range(6)] for i in range(6)]
+
+
 def test_linear_transmission():
     t = LinearTransmission(41.5, zero_motor_rad=1.0)
     assert t.ankle_deg(1.0 + math.radians(10) * 41.5) == pytest.approx(10.0)
@@ -44,7 +47,10 @@ def test_settings_defaults_and_field_errors(tmp_path):
     for bad, message in (({"imu": {"angle": "heading"}}, "imu.angle"), ({"adc": {"toe": {"channel": 7}}},
                                                                           "adc.toe.channel"),
                          ({"actuator": {"max_current_ma": -1}}, "actuator.max_current_ma"),
-                         ({"actuator": {"porta": "x"}}, "actuator.porta"), ({"offline": "yes"}, "offline")):
+                         ({"actuator": {"porta": "x"}}, "actuator.porta"), ({"offline": "yes"}, "offline"),
+                         ({"loadcell": {}}, "loadcell.calibration_matrix"),
+                         ({"loadcell": {"calibration_matrix": [[1] * 6] * 5}}, "loadcell.calibration_matrix"),
+                         ({"loadcell": {"calibration_matrix": IDENTITY, "toe_x_m": -1}}, "loadcell.toe_x_m")):
         with pytest.raises(BackendError, match=message.replace(".", r"\.")):
             settings_from_dict(bad)
 
@@ -101,6 +107,27 @@ def test_offline_backend_commands_motor_torque_through_the_ratio_and_clamps(offl
     b.write_torque(-1e6)
     limit = b.settings.actuator.max_current_ma * b.actuator.MOTOR_CONSTANTS.NM_PER_MILLIAMP
     assert sent == [pytest.approx(0.5), pytest.approx(-limit)]
+
+
+def test_offline_load_cell_splits_the_load_between_heel_and_toe(tmp_path, no_network):
+    pytest.importorskip("flexsea", reason="the Dephy actuator needs opensourceleg[dephy]")
+    pytest.importorskip("smbus2", reason="the load cell needs opensourceleg[communication]")
+    from pvitune.device.osl_backend import OslBackend
+
+    settings = settings_from_dict({"offline": True, "log_dir": str(tmp_path),
+                                   "loadcell": {"calibration_matrix": IDENTITY}})
+    b = OslBackend(settings, 220.0, body_mass_kg=75.0)
+    try:
+        assert b.read().heel_pressure == 0.0  # offline load cell reads 0 N: unloaded, not missing
+        weight = 75.0 * 9.81
+        _set(b.loadcell, "fz", -weight)  # compression reads negative Fz (fz_sign -1)
+        _set(b.loadcell, "my", 0.04 * weight)  # centre of pressure midway between heel (-0.04) and toe (0.12)
+        s = b.read()
+        assert s.heel_pressure == pytest.approx(0.5) and s.toe_pressure == pytest.approx(0.5)
+        _set(b.loadcell, "my", -0.04 * weight)
+        assert b.read().heel_pressure == pytest.approx(1.0)
+    finally:
+        b.close()
 
 
 def test_hardware_mode_never_lets_flexsea_download(tmp_path, no_network):

@@ -1,6 +1,7 @@
 """The Open-Source Leg through the opensourceleg SDK (3.5): Dephy actuator in current mode, Lord Microstrain IMU
-on the shank, ADS131M0x ADC for heel/toe pressure and EMG; the ankle angle comes from the motor encoder through a
-configurable transmission (pvitune.device.transmission). Same controller, same loop, as the virtual patient.
+on the shank, ADS131M0x ADC for heel/toe pressure and EMG, optionally a 6-axis load cell for heel/toe load; the ankle
+angle comes from the motor encoder through a configurable transmission (pvitune.device.transmission). Same
+controller, same loop, as the virtual patient.
 
 flexsea (Dephy's library, used by the SDK's DephyActuator) downloads its C library and firmware list from the
 network unless they are local; `_no_flexsea_downloads` makes it use `actuator.lib_file` and the configured
@@ -64,7 +65,7 @@ class OslBackend:
     """Real hardware starts in `off`: the clinician enables it with set_mode."""
     clock = staticmethod(time.monotonic)
 
-    def __init__(self, settings: OslSettings, rate_hz: float) -> None:
+    def __init__(self, settings: OslSettings, rate_hz: float, body_mass_kg: float = 75.0) -> None:
         self.settings = settings
         self.transmission: Transmission = self._transmission(settings)
         if settings.actuator.frequency < rate_hz:
@@ -76,11 +77,13 @@ class OslBackend:
             self.actuator = self._start_actuator(settings)
             self.imu = self._start_imu(settings)
             self.adc = self._start_adc(settings)
+            self.loadcell = self._start_loadcell(settings)
         except BaseException:
             self.close()
             raise
         self._max_motor_nm = settings.actuator.max_current_ma * self.actuator.MOTOR_CONSTANTS.NM_PER_MILLIAMP
         self._ankle_deg = 0.0
+        self._weight_n = body_mass_kg * 9.81
 
     @staticmethod
     def _transmission(settings: OslSettings) -> Transmission:
@@ -139,6 +142,36 @@ class OslBackend:
         self._started.append(adc)
         return adc
 
+    def _start_loadcell(self, settings: OslSettings) -> Any:
+        if settings.loadcell is None:
+            return None
+        s = settings.loadcell
+        try:
+            import numpy as np
+            from opensourceleg.sensors.loadcell import DephyLoadcellAmplifier
+        except ImportError as exc:
+            raise BackendError(f"the load cell needs opensourceleg[communication] (smbus2): {exc}") from None
+        loadcell = DephyLoadcellAmplifier(np.array(s.calibration_matrix, dtype=np.double), tag="loadcell",
+                                          amp_gain=s.amp_gain, exc=s.exc, bus=s.bus, i2c_address=s.i2c_address,
+                                          offline=settings.offline)
+        loadcell.start()
+        self._started.append(loadcell)
+        if s.zero_at_start:
+            loadcell.calibrate()
+        return loadcell
+
+    def _foot_load(self) -> tuple[float, float]:
+        """Heel and toe load from the load cell, in body weights, split at the centre of pressure."""
+        s = self.settings.loadcell
+        self.loadcell.update()
+        load = s.fz_sign * self.loadcell.fz
+        if not load > 0.0:
+            return 0.0, 0.0
+        x = s.my_sign * self.loadcell.my / load
+        heel_share = min(max((s.toe_x_m - x) / (s.toe_x_m - s.heel_x_m), 0.0), 1.0)
+        w = self._weight_n
+        return load * heel_share / w, load * (1.0 - heel_share) / w
+
     # ---- the backend interface ----
     def read(self) -> SensorSample:
         t = time.monotonic()
@@ -160,7 +193,9 @@ class OslBackend:
             if mv is not None:
                 c = self.settings.adc
                 heel, toe, gas, ta = ((mv[ch.channel] - ch.offset_mv) * ch.scale
-                                      for ch in (c.heel, c.toe, c.emg_gas, c.emg_ta))
+                                      for ch in (c.heel, c.toe, c.emg_gas, c.emg_ta))  # heel/toe: see load cell
+        if self.loadcell is not None:
+            heel, toe = self._foot_load()
         return SensorSample(t=t, tibia_angle_deg=float(theta), tibia_rate_dps=float(rate), heel_pressure=float(heel),
                             toe_pressure=float(toe), emg_gas=float(gas), emg_ta=float(ta), ankle_angle_deg=ankle,
                             ankle_velocity_dps=a.motor_velocity / ratio * _DEG,

@@ -75,6 +75,28 @@ class AdcSettings:
 
 
 @dataclass(frozen=True)
+class LoadcellSettings:
+    """A 6-axis load cell on the Dephy strain amplifier (`DephyLoadcellAmplifier`), used for heel and toe load:
+    total load = fz_sign * Fz, centre of pressure x = my_sign * My / load, split linearly between heel and toe."""
+
+    calibration_matrix: tuple[tuple[float, ...], ...] = ()
+    """6 x 6, from the load cell's calibration sheet (required)."""
+    bus: int = 1
+    i2c_address: int = 0x66
+    amp_gain: float = 125.0
+    exc: float = 5.0
+    fz_sign: float = -1.0
+    """Sign that makes Fz positive when the foot is loaded."""
+    my_sign: float = 1.0
+    """Sign that makes the centre of pressure move toward the toe (+x) with a plantarflexing ground moment."""
+    heel_x_m: float = -0.04
+    toe_x_m: float = 0.12
+    """Heel and toe contact points along the foot, from the load cell's axis, m."""
+    zero_at_start: bool = False
+    """Zero the offsets at start (`calibrate()`): only with the foot off the ground."""
+
+
+@dataclass(frozen=True)
 class OslSettings:
     offline: bool = False
     """Use the SDK's offline mode: no hardware, constant readings (for tests and dry runs)."""
@@ -87,6 +109,8 @@ class OslSettings:
     """null: no IMU (tibia data missing: the controller stays passive)."""
     adc: AdcSettings | None = AdcSettings()
     """null: no ADC (no pressure or EMG: no heel strikes, hvc falls back to pvic)."""
+    loadcell: LoadcellSettings | None = None
+    """If given, heel and toe load come from it (the ADC then only provides EMG)."""
 
 
 def _section(cls: type, data: Any, path: str, required: tuple[str, ...] = ()) -> Any:
@@ -106,6 +130,8 @@ def _section(cls: type, data: Any, path: str, required: tuple[str, ...] = ()) ->
         kind = _FIELD_TYPES.get((cls, name), str)
         if kind is Channel:
             values[name] = _section(Channel, value, where, required=("channel",))
+        elif name == "calibration_matrix":
+            values[name] = _matrix(value, where)
         elif kind is bool:
             if not isinstance(value, bool):
                 raise BackendError(f"{where}: must be true or false")
@@ -119,9 +145,17 @@ def _section(cls: type, data: Any, path: str, required: tuple[str, ...] = ()) ->
     return cls(**values)
 
 
+def _matrix(value: Any, where: str) -> tuple[tuple[float, ...], ...]:
+    rows = value if isinstance(value, list) else None
+    if rows is None or len(rows) != 6 or not all(isinstance(r, list) and len(r) == 6 for r in rows) or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for r in rows for x in r):
+        raise BackendError(f"{where}: must be 6 rows of 6 numbers")
+    return tuple(tuple(float(x) for x in r) for r in rows)
+
+
 def _types() -> dict[tuple[type, str], type]:
     table = {}
-    for cls in (ActuatorSettings, ImuSettings, AdcSettings, Channel):
+    for cls in (ActuatorSettings, ImuSettings, AdcSettings, Channel, LoadcellSettings):
         example = cls(0) if cls is Channel else cls()
         for f in fields(cls):
             table[(cls, f.name)] = type(getattr(example, f.name))
@@ -146,6 +180,13 @@ def check(settings: OslSettings) -> OslSettings:
             ch = getattr(adc, name).channel
             if not 0 <= ch < adc.num_channels:
                 raise BackendError(f"adc.{name}.channel: must be in 0..{adc.num_channels - 1}")
+    lc = settings.loadcell
+    if lc is not None:
+        if not lc.toe_x_m > lc.heel_x_m:
+            raise BackendError("loadcell.toe_x_m: must be greater than loadcell.heel_x_m")
+        for name in ("fz_sign", "my_sign"):
+            if getattr(lc, name) not in (1.0, -1.0):
+                raise BackendError(f"loadcell.{name}: must be 1 or -1")
     if not settings.actuator.max_current_ma > 0:
         raise BackendError("actuator.max_current_ma: must be > 0")
     return settings
@@ -174,11 +215,13 @@ def settings_from_dict(data: Any) -> OslSettings:
     transmission = data.get("transmission", {"kind": "linear"})
     if not isinstance(transmission, dict):
         raise BackendError("transmission: must be a mapping")
-    imu, adc = data.get("imu", {}), data.get("adc", {})
+    imu, adc, loadcell = data.get("imu", {}), data.get("adc", {}), data.get("loadcell")
     return check(OslSettings(
         offline=offline,
         log_dir=str(data.get("log_dir", OslSettings.log_dir)),
         actuator=_section(ActuatorSettings, data.get("actuator", {}), "actuator"),
         transmission=transmission,
         imu=None if imu is None else _section(ImuSettings, imu, "imu"),
-        adc=None if adc is None else _section(AdcSettings, adc, "adc")))
+        adc=None if adc is None else _section(AdcSettings, adc, "adc"),
+        loadcell=None if loadcell is None else _section(LoadcellSettings, loadcell, "loadcell",
+                                                        required=("calibration_matrix",))))

@@ -83,7 +83,7 @@ def make_backend(options: DeviceOptions, body_mass_kg: float) -> Backend:
     if options.backend == "osl":
         from .osl_backend import OslBackend, load_osl_settings
 
-        return OslBackend(load_osl_settings(options.osl_config), options.rate_hz)
+        return OslBackend(load_osl_settings(options.osl_config), options.rate_hz, body_mass_kg)
     raise ValueError(f"backend must be sim or osl, not {options.backend!r}")
 
 
