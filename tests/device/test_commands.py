@@ -65,6 +65,8 @@ def test_stale_expected_version_is_refused_between_two_clients(start_device, con
 
 def test_mode_rules_and_estop_latch(start_device, connect, wait_for, calibrated):
     client = connect(start_device())
+    events: list[dict] = []
+    client.on_event(events.append)
     refused = client.set_mode("pvic")
     assert refused["ok"] is False and "phase" in refused["fields"]["mode"]
     assert client.set_mode("fly")["fields"] == {"mode": "must be one of off, passive, pvic, hvc"}
@@ -90,6 +92,16 @@ def test_mode_rules_and_estop_latch(start_device, connect, wait_for, calibrated)
     assert client.set_mode("passive")["ok"] is True
     assert wait_for(lambda: client.latest_telemetry["mode"] == "passive" and not client.latest_telemetry["faults"] & 128)
     assert client.status()["estopped"] is False
+
+    def kinds() -> list[str]:
+        return [e["kind"] for e in events]
+
+    assert wait_for(lambda: kinds().count("config_applied") == 3 and "fault_cleared" in kinds(), 3.0), kinds()
+    assert [e["version"] for e in events if e["kind"] == "config_applied"] == [2, 3, 4]
+    assert "estop" in kinds() and {"kind": "fault", "fault": "estop"}.items() <= next(
+        e for e in events if e.get("fault") == "estop").items()
+    modes = [(e["mode_requested"], e["estopped"]) for e in events if e["kind"] == "mode_changed"]
+    assert ("pvic", False) in modes and ("off", True) in modes and modes[-1] == ("passive", False)
 
 
 def test_sim_command_changes_the_virtual_patient(start_device, connect, wait_for):
