@@ -260,17 +260,19 @@ class CurveDraft:
 
     # ---- the device moved on ----
     def device_changed(self, config: dict[str, Any], version: int) -> None:
-        """The device runs a new config. An unedited draft follows it; an edited one keeps its edits and its base
-        version (its push will be refused as stale until `rebase`)."""
+        """The device runs a new config. Curves the clinician did not edit follow it (in every undo step too, so undo
+        never reverts someone else's change); edited ones are kept with their base version, so their push is
+        refused as stale until `rebase`. An edit-free draft simply follows the device."""
         with self._lock:
-            was_dirty = self.dirty
-            self.revision += 1
+            old = self.device_curves()
+            new = curves_from_impedance(config["impedance"])
+            self._history = [{n: new[n] if _same_curve(h[n], old[n]) else h[n] for n in CURVE_NAMES}
+                             for h in self._history]
             self.device_config = copy.deepcopy(config)
             self.device_version = version
-            if not was_dirty:
+            self.revision += 1
+            if not self.dirty:
                 self.base_version = version
-                if self.curves != self.device_curves():
-                    self._commit(self.device_curves())
 
     def rebase(self) -> None:
         """Keep the edits, but on top of the config the device runs now."""

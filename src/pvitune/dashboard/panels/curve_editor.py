@@ -41,6 +41,8 @@ class EditorSelection:
     knot: int = 0
     drag_range: tuple[float, float] | None = None
     """The chart's vertical extent frozen for the drag in progress."""
+    grab_offset: tuple[float, float] = (0.0, 0.0)
+    """Knot centre minus the point the pointer grabbed (x, z), so the knot does not jump to the pointer."""
 
 
 def _segments(x: np.ndarray, z: np.ndarray, y: float) -> np.ndarray:
@@ -50,6 +52,13 @@ def _segments(x: np.ndarray, z: np.ndarray, y: float) -> np.ndarray:
 
 def _colours(n: int, rgb: tuple[int, int, int]) -> np.ndarray:
     return np.tile(np.asarray(rgb, dtype=np.uint8), (n, 2, 1))
+
+
+def _parse(text: str) -> float | None:
+    try:
+        return float(text.strip().replace(",", "."))
+    except ValueError:
+        return None
 
 
 def curve_line(pct: tuple[float, ...], value: tuple[float, ...]) -> tuple[np.ndarray, bool]:
@@ -72,15 +81,21 @@ class CurveEditor:
             self._curve = gui.add_dropdown("Curve", tuple(CURVE_OPTIONS), hint="Which curve the chart edits")
             self._knot = gui.add_slider("Knot", min=1, max=2, step=1, initial_value=1)
             self._pct = gui.add_number("Gait %", 0.0, step=0.1, hint="Where in the stride (0 = heel strike)")
-            self._value = gui.add_number("Value", 0.0, step=0.0001)
+            # A text box, not a number input: viser's number input turns a typed "-0" into "0", so "-0.5" could
+            # not be typed.
+            self._value = gui.add_text("Value", "", hint="Type the exact value; it is checked as you type")
             self._knot_info = gui.add_html("")
             self._knot_ops = gui.add_button_group("Knots", ("+ Add after", "− Remove"))
         self._curve.on_update(self._on_curve)
         self._knot.on_update(self._on_knot)
         self._pct.on_update(lambda e: self._typed(e, pct=self._pct.value))
-        self._value.on_update(lambda e: self._typed(e, value=self._value.value))
+        self._value.on_update(self._typed_value)
         self._knot_ops.on_click(self._on_knot_op)
         self._drawn: tuple | None = None
+        self._value_problem = ""
+        """Why the typed value text is not a number (shown under the inputs), or empty."""
+        self._shown_value: tuple[str, int, float] | None = None
+        """(curve, knot, value) the value box shows: it is rewritten only when that changes, never mid-typing."""
 
     # ---- scene ----
     def _build_chart(self, scene: viser.SceneApi) -> None:
@@ -143,9 +158,13 @@ class CurveEditor:
             if event.phase == "start":
                 self.sel.knot = i
                 self.sel.drag_range = display_range(name, draft.curve(name)[1])
+                centre = event.target.position
+                self.sel.grab_offset = (float(centre[0] - event.start_position[0]),
+                                        float(centre[2] - event.start_position[2]))
                 draft.begin_drag()
             lo, hi = self.sel.drag_range or display_range(name, draft.curve(name)[1])
-            x, _, z = event.end_position
+            x = event.end_position[0] + self.sel.grab_offset[0]
+            z = event.end_position[2] + self.sel.grab_offset[1]
             value = z_to_value(min(max(z, 0.0), EDITOR_HEIGHT), lo, hi)
             pct, value = draft.drag_knot(name, i, x_to_pct(x), value)
             event.target.position = (pct_to_x(pct), Y_KNOTS, value_to_z(value, lo, hi))
@@ -173,6 +192,18 @@ class CurveEditor:
         if event.client is None or draft is None:
             return
         draft.set_knot(self.sel.curve, self._index(draft), pct=pct, value=value)
+
+    def _typed_value(self, event: viser.GuiEvent) -> None:
+        draft = self._session.draft
+        if event.client is None or draft is None:
+            return
+        value = _parse(self._value.value)
+        self._value_problem = "" if value is not None or not self._value.value.strip() else \
+            f"“{self._value.value}” is not a number"
+        self._drawn = None
+        if value is not None:
+            self._shown_value = (self.sel.curve, self._index(draft), value)
+            self._typed(event, value=value)
 
     def _on_knot_op(self, event: viser.GuiEvent) -> None:
         draft = self._session.draft
@@ -245,11 +276,12 @@ class CurveEditor:
         self._knot.max = max(2, len(pct))
         self._knot.value = i + 1
         decimals = VALUE_DECIMALS[name]
-        self._value.step = 10.0 ** -decimals
-        self._value.precision = decimals
         self._value.label = f"Value ({CURVE_UNITS[name]})"
         self._pct.value = float(pct[i])
-        self._value.value = float(value[i])
+        if self._shown_value != (name, i, value[i]):
+            self._value.value = format_value(name, value[i])
+            self._shown_value = (name, i, value[i])
+            self._value_problem = ""
         mass = float((frame.config or {}).get("body_mass_kg") or math.nan)
         per_mass = ""
         if name != "theta_eq" and math.isfinite(mass):
@@ -257,6 +289,7 @@ class CurveEditor:
             per_mass = f" = <b>{value[i] * mass:.{max(decimals - 2, 2)}f} {esc(unit)}</b> at {mass:g} kg"
         changed = len(dev_pct) != len(pct) or (pct[i], value[i]) != (dev_pct[i], dev_value[i])
         state = "edited" if changed else "as on the device"
+        problem = f"<div style='color:{DANGER}'>{esc(self._value_problem)}</div>" if self._value_problem else ""
         self._knot_info.content = (f"<div style='font-size:0.85em;color:{MUTED};padding:0 2px'>knot {i + 1} of "
                                    f"{len(pct)} at {pct[i]:g} %: {format_value(name, value[i])}{per_mass} "
-                                   f"({state})</div>")
+                                   f"({state})</div>{problem}")

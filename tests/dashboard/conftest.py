@@ -1,0 +1,147 @@
+"""Real processes on loopback for the dashboard tests: a sim device, the demo, a headless Chromium."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from pvitune.dashboard.server import free_port
+
+REPO = Path(__file__).resolve().parents[2]
+EXAMPLE_PROFILE = REPO / "profiles" / "example.yaml"
+ARTIFACTS = REPO / "tests" / "artifacts"
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def wait_for(predicate: Callable[[], object], timeout: float, what: str, interval: float = 0.05) -> object:
+    """Poll `predicate` until it returns something truthy; fail naming `what` after `timeout` seconds."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(interval)
+
+
+def websocket_handshake(port: int, origin: str | None) -> str:
+    """"open", or "HTTP <status>" when the dashboard refuses the websocket handshake."""
+    import viser
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    try:
+        with connect(f"ws://127.0.0.1:{port}", origin=origin, open_timeout=10,
+                     subprotocols=[f"viser-v{viser.__version__}"]):
+            return "open"
+    except InvalidStatus as exc:
+        return f"HTTP {exc.response.status_code}"
+
+
+def stop_process(proc: subprocess.Popen, timeout: float = 5.0) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+@dataclass
+class Device:
+    """A `pvitune device --backend sim` process."""
+
+    endpoint: str
+    device_id: str
+    proc: subprocess.Popen | None = None
+
+    def start(self, profile: Path | None = EXAMPLE_PROFILE) -> Device:
+        cmd = [sys.executable, "-m", "pvitune", "device", "--backend", "sim", "--id", self.device_id,
+               "--listen", self.endpoint, "--log-level", "WARNING"]
+        if profile is not None:
+            cmd += ["--profile", str(profile)]
+        self.proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.DEVNULL)
+        return self
+
+    def stop(self) -> None:
+        if self.proc is not None:
+            stop_process(self.proc)
+
+
+@pytest.fixture()
+def device() -> Iterator[Device]:
+    d = Device(f"tcp/127.0.0.1:{free_port()}", "dash-test").start()
+    yield d
+    d.stop()
+
+
+@dataclass
+class Demo:
+    url: str
+    endpoint: str
+    device_id: str
+    proc: subprocess.Popen
+
+
+@pytest.fixture(scope="session")
+def demo() -> Iterator[Demo]:
+    """`pvitune demo --no-browser` on a free port, as a user runs it."""
+    proc = subprocess.Popen([sys.executable, "-m", "pvitune", "demo", "--no-browser", "--port", str(free_port())],
+                            env=ENV, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    assert proc.stdout is not None
+    lines: list[str] = []
+    deadline = time.monotonic() + 40
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if "Ctrl-C" in line:
+            break
+    text = "".join(lines)
+    url = re.search(r"dashboard at (http://\S+)", text)
+    where = re.search(r"on (tcp/\S+), device id '([a-z0-9-]+)'", text)
+    if not (url and where):
+        stop_process(proc)
+        raise AssertionError(f"pvitune demo did not start:\n{text}")
+    yield Demo(url.group(1), where.group(1), where.group(2), proc)
+    proc.send_signal(signal.SIGINT)  # what Ctrl-C does
+    try:
+        proc.wait(15)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise AssertionError("pvitune demo did not stop on SIGINT within 15 s")
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """Debian's Chromium driven by Playwright (never a downloaded browser; Playwright gives it a fresh temporary
+    profile, the equivalent of --user-data-dir=<tmp>)."""
+    if not Path(CHROMIUM).exists():
+        pytest.skip(f"{CHROMIUM} is not installed (apt-get install chromium)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS)
+        yield b
+        b.close()
+
+
+def artifact(name: str) -> Path:
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    return ARTIFACTS / name

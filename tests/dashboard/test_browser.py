@@ -1,0 +1,282 @@
+"""The dashboard in a real browser (Debian's headless Chromium) against a running `pvitune demo`.
+
+Each test leaves a screenshot in tests/artifacts/ for a human to look at.
+"""
+
+from __future__ import annotations
+
+import http.server
+import re
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+import viser
+
+from pvitune.control.curves import PeriodicCurve
+from pvitune.link import DeviceClient
+
+from .conftest import ENV, Demo, Device, artifact, stop_process, wait_for, websocket_handshake
+
+VIEWPORT = {"width": 1920, "height": 1080}
+WAIT_S = 15.0
+"""Generous: the browser renders WebGL in software, and the test machine may be busy."""
+STRIP = "[data-testid=status-strip]"
+PROJECT_NODE = """(name) => {
+  const m = window.__viserMutable; const o = m && m.nodeRefFromName[name]; if (!o) return null;
+  const V = o.position.constructor; const v = new V(); o.getWorldPosition(v); v.project(m.camera);
+  const r = m.canvas.getBoundingClientRect();
+  return [r.left + (v.x + 1) / 2 * r.width, r.top + (1 - v.y) / 2 * r.height]; }"""
+"""Screen position of a scene node, projected with the browser's own camera."""
+UPLOT_LAST = """() => Object.values((window.__viserTestpoints || {}).uplots || {}).map(
+  tp => tp.chart.data.map(col => Array.from(col).filter(Number.isFinite).slice(-3)))"""
+
+
+@pytest.fixture(scope="module")
+def client(demo: Demo) -> Iterator[DeviceClient]:
+    """A second, independent client of the demo's device (what a lab script would be)."""
+    c = DeviceClient([demo.endpoint], demo.device_id, wait=10.0)
+    yield c
+    c.close()
+
+
+def open_dashboard(browser, url: str):
+    page = browser.new_page(viewport=VIEWPORT)
+    page.goto(url)
+    page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=30000)
+    notice = page.locator("#webgl-software-rendering button")  # headless Chromium renders WebGL in software
+    if notice.count():
+        notice.first.click()
+    return page
+
+
+@pytest.fixture(scope="module")
+def shared_page(browser, demo: Demo, client: DeviceClient):
+    p = open_dashboard(browser, demo.url)
+    yield p
+    p.close()
+
+
+@pytest.fixture()
+def page(shared_page):
+    """The one dashboard tab most tests use, with no edits pending (tests share one demo)."""
+    shared_page.get_by_role("button", name="Revert").click()
+    wait_for(lambda: "No edits" in shared_page.locator("[data-testid=tune-summary]").inner_text(), WAIT_S,
+             "a clean draft")
+    return shared_page
+
+
+def input_for(page, label: str):
+    """The input in the GUI row labelled `label` (viser's text inputs are not linked to their label)."""
+    row = page.locator("label", has_text=label).first
+    return row.locator("xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]//input").first
+
+
+def _type_value(page, label: str, text: str) -> None:
+    box = input_for(page, label)
+    box.click()
+    box.press("Control+a")
+    box.type(text, delay=20)
+    box.press("Tab")
+
+
+def _set_mode(page, client: DeviceClient, button: str, mode: str) -> None:
+    page.get_by_role("button", name=button, exact=True).click()
+    wait_for(lambda: client.status().get("mode_requested") == mode, WAIT_S, f"mode {mode}")
+
+
+def test_live_plots_update(page):
+    before = page.evaluate(UPLOT_LAST)
+    seq0 = int(page.locator(STRIP).get_attribute("data-seq"))
+    page.wait_for_timeout(1500)
+    after = page.evaluate(UPLOT_LAST)
+    seq1 = int(page.locator(STRIP).get_attribute("data-seq"))
+    assert len(after) >= 5  # phase portrait, gait %, angle, torque, power
+    assert seq1 > seq0 + 100  # 220 Hz telemetry reached the page
+    changed = sum(a != b for a, b in zip(before, after))
+    assert changed >= 3, "the live plots did not change in 1.5 s"
+    assert "Gait % estimated vs true" in page.locator("[data-testid=gait-caption]").inner_text()
+    page.screenshot(path=artifact("dashboard_overview.png"))
+
+
+def test_drag_then_type_then_push_changes_the_device(page, client: DeviceClient):
+    _set_mode(page, client, "PVIC", "pvic")
+    version = client.config()["version"]
+    knot = "/editor/knot/11"
+    x, y = page.evaluate(PROJECT_NODE, knot)
+    page.mouse.move(x, y)
+    page.mouse.down()
+    for i in range(1, 9):
+        page.mouse.move(x, y - 6 * i)
+        page.wait_for_timeout(60)
+    page.mouse.up()
+    summary = page.locator("[data-testid=tune-summary]")
+    wait_for(lambda: "knot 12" in summary.inner_text(), WAIT_S, "the dragged knot in the change list")
+    _type_value(page, "Value (Nm/deg/kg)", "0.1500")
+    wait_for(lambda: "→ 0.1500" in summary.inner_text(), WAIT_S, "the typed value in the change list")
+    page.screenshot(path=artifact("edit_before_push.png"))
+    page.get_by_role("button", name="Push 1 change to device").click()
+    result = page.locator("[data-testid=push-result]")
+    wait_for(lambda: f"Device applied config v{version + 1}" in result.inner_text(), WAIT_S, "the acknowledgement")
+    cfg = client.config()
+    assert cfg["version"] == version + 1
+    stiffness = cfg["config"]["impedance"]["stiffness"]
+    assert stiffness["value"][11] == 0.15
+    wait_for(lambda: page.locator(STRIP).get_attribute("data-version") == str(version + 1), WAIT_S, "strip version")
+    # The controller now uses the new curve: telemetry K(s) = curve(gait %) x body mass.
+    expected = PeriodicCurve(stiffness["pct"], stiffness["value"])
+    mass = cfg["config"]["body_mass_kg"]
+    client.drain_telemetry()
+    got: list[dict] = []
+
+    def new_telemetry():
+        got.extend(s for s in client.drain_telemetry() if s.get("config_version") == version + 1
+                   and s.get("mode") == "pvic" and s.get("gait_pct") is not None)
+        return got if len(got) > 200 else None
+
+    samples = wait_for(new_telemetry, 10, "pvic telemetry with the new version")
+    k = np.array([s["stiffness_nm_per_deg"] for s in samples])
+    k_expected = expected.evaluate(np.array([s["gait_pct"] for s in samples])) * mass
+    np.testing.assert_allclose(k, k_expected, rtol=1e-6, atol=1e-6)
+    near_knot = np.abs(np.array([s["gait_pct"] for s in samples]) - stiffness["pct"][11]) < 1.0
+    if near_knot.any():
+        assert np.allclose(k[near_knot], 0.15 * mass, rtol=0.05)
+    page.wait_for_timeout(1500)
+    page.screenshot(path=artifact("push_acknowledged.png"))
+
+
+def test_refused_push_shows_the_devices_error_and_keeps_the_edit(page, client: DeviceClient):
+    _type_value(page, "Value (Nm/deg/kg)", "0.0450")
+    summary = page.locator("[data-testid=tune-summary]")
+    wait_for(lambda: "→ 0.0450" in summary.inner_text(), WAIT_S, "the edit")
+    version = client.config()["version"]
+    assert client.set_config({"passive": {"damping": 0.07}}, expected_version=version)["ok"]  # someone else
+    wait_for(lambda: "config changed" in summary.inner_text(), WAIT_S, "the stale warning")
+    page.get_by_role("button", name="Push 1 change to device").click()
+    result = page.locator("[data-testid=push-result]")
+    wait_for(lambda: "refused" in result.inner_text(), WAIT_S, "the refusal")
+    text = result.inner_text()
+    assert "stale expected_version" in text and "expected_version" in text and "edits are kept" in text
+    assert client.config()["version"] == version + 1  # the refused push changed nothing
+    assert "→ 0.0450" in summary.inner_text()
+    page.screenshot(path=artifact("push_refused.png"))
+
+    # Values the device would refuse are caught before sending: named field, push disabled.
+    page.get_by_role("button", name="Rebase my edits onto the device's", exact=False).click()
+    _type_value(page, "Value (Nm/deg/kg)", "-0.02")
+    wait_for(lambda: "would refuse" in summary.inner_text(), WAIT_S, "local validation")
+    assert re.search(r"impedance\.stiffness\.value\[\d+\]: must be >= 0", summary.inner_text())
+    assert page.locator("button", has_text="Push 1 change").is_disabled()
+    page.screenshot(path=artifact("validation_error.png"))
+
+
+def test_emergency_stop_zeroes_the_torque_and_latches(page, client: DeviceClient):
+    _set_mode(page, client, "Passive", "passive")
+    page.get_by_role("button", name="EMERGENCY STOP").click()
+    page.locator("[data-testid=estop-result]").wait_for(timeout=15000)
+    wait_for(lambda: client.status().get("estopped"), WAIT_S, "estop on the device")
+    client.drain_telemetry()
+    page.wait_for_timeout(300)
+    after = [s for s in client.drain_telemetry() if s.get("mode") == "off"]
+    assert after and all(s["torque_cmd_nm"] == 0.0 for s in after)
+    wait_for(lambda: "EMERGENCY STOP" in page.locator(STRIP).inner_text(), WAIT_S, "estop in the status strip")
+    page.screenshot(path=artifact("estop.png"))
+    _set_mode(page, client, "Passive", "passive")
+    wait_for(lambda: not client.status().get("estopped"), WAIT_S, "estop cleared by choosing a mode")
+
+
+def test_refused_mode_shows_the_devices_reason(page, client: DeviceClient):
+    _set_mode(page, client, "Passive", "passive")
+    emg = client.config()["config"]["emg"]
+    assert client.set_config({"emg": None})["ok"]
+    try:
+        page.get_by_role("button", name="PVI-HVC", exact=True).click()
+        result = page.locator("[data-testid=mode-result]")
+        wait_for(lambda: "refused" in result.inner_text(), WAIT_S, "the mode refusal")
+        assert "EMG calibration" in result.inner_text()
+        page.screenshot(path=artifact("mode_refused.png"))
+    finally:
+        assert client.set_config({"emg": emg})["ok"]
+
+
+def test_two_tabs_see_one_state(browser, demo: Demo, page):
+    other = open_dashboard(browser, demo.url)
+    try:
+        _type_value(page, "Value (Nm/deg/kg)", "0.0610")
+        other_summary = other.locator("[data-testid=tune-summary]")
+        wait_for(lambda: "→ 0.0610" in other_summary.inner_text(), WAIT_S, "the edit in the second tab")
+        assert input_for(other, "Value (Nm/deg/kg)").input_value() == "0.0610"
+        other.get_by_role("button", name="↶ Undo").click()
+        wait_for(lambda: "No edits" in page.locator("[data-testid=tune-summary]").inner_text(), 5,
+                 "the undo in the first tab")
+    finally:
+        other.close()
+
+
+def test_virtual_patient_controls_reach_the_device(page, client: DeviceClient):
+    page.get_by_role("tab", name="Patient").click()
+    page.get_by_label("Activity").click()
+    page.get_by_role("option", name="Stand quietly").click()
+    try:
+        wait_for(lambda: (client.status().get("sim") or {}).get("activity") == "stand", WAIT_S, "the patient to stand")
+    finally:
+        page.get_by_label("Activity").click()
+        page.get_by_role("option", name="Walk").click()
+        wait_for(lambda: (client.status().get("sim") or {}).get("activity") == "walk", WAIT_S, "walking again")
+        page.get_by_role("tab", name="Tune").click()
+
+
+def test_foreign_origin_websocket_is_refused(browser, demo: Demo):
+    port = int(demo.url.rsplit(":", 1)[1])
+
+    assert websocket_handshake(port, "http://evil.example") == "HTTP 403"
+    assert websocket_handshake(port, f"http://127.0.0.1:{port}") == "open"
+
+    # A real page from another origin (another local web server) cannot open the dashboard's websocket.
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), http.server.SimpleHTTPRequestHandler)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    attacker = browser.new_page()
+    try:
+        attacker.goto(f"http://127.0.0.1:{httpd.server_address[1]}/")
+        outcome = attacker.evaluate("""(url) => new Promise(done => {
+            const ws = new WebSocket(url, ["viser-v%s"]);
+            ws.onopen = () => done("open"); ws.onerror = () => done("refused");
+            setTimeout(() => done("timeout"), 5000); })""" % viser.__version__, f"ws://127.0.0.1:{port}")
+        assert outcome == "refused"
+    finally:
+        attacker.close()
+        httpd.shutdown()
+
+
+def test_lost_device_is_shown_and_the_dashboard_resynchronises(browser, device: Device):
+    from pvitune.dashboard.server import free_port
+
+    port = free_port()
+    dash = subprocess.Popen([sys.executable, "-m", "pvitune", "dashboard", "--connect", device.endpoint, "--device",
+                             device.device_id, "--port", str(port)], env=ENV, stdout=subprocess.DEVNULL)
+    try:
+        page = wait_for(lambda: _try_open(browser, f"http://127.0.0.1:{port}"), 20, "the dashboard")
+        device.stop()
+        page.locator(f"{STRIP}[data-connected='0']").wait_for(timeout=15000)
+        assert "DEVICE NOT CONNECTED" in page.locator(STRIP).inner_text()
+        page.screenshot(path=artifact("device_lost.png"))
+        device.start()
+        page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=15000)
+        wait_for(lambda: page.locator(STRIP).get_attribute("data-version") == "1", WAIT_S, "the restarted config")
+        page.close()
+    finally:
+        stop_process(dash)
+
+
+def _try_open(browser, url: str):
+    """A dashboard tab once the server answers (None while it does not yet)."""
+    import urllib.request
+
+    try:
+        urllib.request.urlopen(url, timeout=2).close()
+    except OSError:
+        return None
+    return open_dashboard(browser, url)
