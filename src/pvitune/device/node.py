@@ -55,7 +55,7 @@ class FaultTracker:
 class DeviceNode:
     """Publishes what the control loop hands over and answers queries, on its own threads.
 
-    `status_source()` builds the status dict (called on the monitor thread and on query threads);
+    `status_source(fault_names, fault_mask)` builds the status dict (called on the monitor and query threads);
     `loop_state()` returns (last telemetry record or None, fault bits seen since the previous call).
     """
 

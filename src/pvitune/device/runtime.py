@@ -62,9 +62,10 @@ class DeviceOptions:
     """YAML settings of the OSL backend (osl backend; see docs/device.md)."""
     spin_s: float = SPIN_S
     lease_ms: int = LEASE_MS
-    rt_priority: int = 50
-    """SCHED_FIFO priority (1-99) of the control thread, the device's other threads one below; 0: the normal
-    scheduler. Needs root or CAP_SYS_NICE; without them the device runs (and says so) on the normal scheduler."""
+    rt_priority: int = 0
+    """SCHED_FIFO priority (1-99) of the control thread; the thread that builds the runtime, and every thread created
+    after, run one below. 0: the normal scheduler (the default here, so a library caller's thread is left alone;
+    `pvitune device` passes 50). Needs root or CAP_SYS_NICE; without, the device warns and runs anyway."""
 
 
 def _make_realtime(priority: int, what: str) -> None:

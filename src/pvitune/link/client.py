@@ -323,10 +323,12 @@ class DeviceClient:
                 log.info("resync with %s failed (%s); retrying", self.device_id, exc)
         else:
             return
+        fresh = not self._connected.is_set() or status.get("instance") != self._instance
         self._instance = status.get("instance")
         self.resyncs += 1
         self._connected.set()
-        self._notify_connection(True)
+        if fresh:  # a token and a status can both announce the same (re)appearance: tell the user once
+            self._notify_connection(True)
 
     def _on_status(self, status: dict) -> None:
         if status.get("instance") != self._instance:
