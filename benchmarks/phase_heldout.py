@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 PVITUNE = ROOT / ".venv" / "bin" / "pvitune"
@@ -50,6 +51,11 @@ class MethodResult:
     mean: float | None = None
     max: float | None = None
     strides: int | None = None
+    calibration_strides: int | None = None
+    """strides the calibration says it used (phase.info.quality.strides)."""
+    rescored: tuple[float, float] | None = None
+    """(mean, max) without strides longer than 1.5 x the median (a missed heel strike's double stride, whose
+    time-normalised ground truth is wrong), duration-weighted from per_stride; None when there are none."""
     error: str | None = None
 
 
@@ -57,7 +63,9 @@ class MethodResult:
 class WalkerResult:
     scenario: str
     index: int
-    strides_in_recording: int | None
+    calibration_strides: int
+    evaluation_strides: int
+    """complete strides the sensor registered (a missed strike makes one double stride)."""
     methods: dict[str, MethodResult] = field(default_factory=dict)
 
 
@@ -65,7 +73,20 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([str(PVITUNE), *args], capture_output=True, text=True, timeout=300)
 
 
-def run_method(cal: Path, ev: Path, method: str, filter_ms: float | None, folder: Path) -> MethodResult:
+def rescore_without_long_strides(per_stride: list[dict], durations: np.ndarray) -> tuple[float, float] | None:
+    """Mean/max over strides of normal length, weighting stride means by duration (samples per stride)."""
+    if len(per_stride) != durations.size:
+        return None
+    keep = durations <= 1.5 * np.median(durations)
+    if keep.all() or not keep.any():
+        return None
+    means = np.array([s["mean_abs_error_pct"] for s in per_stride])[keep]
+    maxes = np.array([s["max_abs_error_pct"] for s in per_stride])[keep]
+    return float(np.average(means, weights=durations[keep])), float(maxes.max())
+
+
+def run_method(cal: Path, ev: Path, method: str, filter_ms: float | None, folder: Path,
+               durations: np.ndarray | None) -> MethodResult:
     """Calibrate with `--method` and evaluate the held-out trial with it."""
     extra = [] if filter_ms is None else ["--filter-velocity-ms", str(filter_ms)]
     yaml_path = folder / f"cal_{method}.yaml"
@@ -77,8 +98,10 @@ def run_method(cal: Path, ev: Path, method: str, filter_ms: float | None, folder
         return MethodResult(error=f"evaluate rc={done.returncode}: {done.stderr.strip()[-300:]}")
     try:
         report = json.loads(done.stdout)
+        used = yaml.safe_load(yaml_path.read_text())["phase"]["info"]["quality"]["strides"]
+        rescored = None if durations is None else rescore_without_long_strides(report["per_stride"], durations)
         return MethodResult(float(report["mean_abs_error_pct"]), float(report["max_abs_error_pct"]),
-                            int(report["strides"]))
+                            int(report["strides"]), int(used), rescored)
     except (ValueError, KeyError, TypeError) as exc:
         return MethodResult(error=f"evaluate --json unreadable ({exc}): {done.stdout[:200]!r}")
 
@@ -87,12 +110,13 @@ def run_walker(scenario: str, index: int, keep: Path | None) -> WalkerResult:
     case = walkers.make_case(scenario, index)
     with tempfile.TemporaryDirectory(prefix="pvitune_heldout_") as tmp:
         folder = (keep or Path(tmp)) / scenario / str(index)
-        cal, ev = walkers.write_case(case, folder, seed=1000 * index + 17)
+        written = walkers.write_case(case, folder, seed=1000 * index + 17)
+        ev = written.evaluation
         frame = pd.read_parquet(ev) if ev.suffix == ".parquet" else pd.read_csv(ev)
-        expected = walkers.true_strides(frame) if "heel_strike" in frame else None
-        result = WalkerResult(scenario, index, expected)
+        durations = np.diff(frame.t.to_numpy()[walkers.strike_rows(frame)]) if "heel_strike" in frame else None
+        result = WalkerResult(scenario, index, min(written.calibration_strides, 15), written.evaluation_strides)
         for method in METHODS:
-            result.methods[method] = run_method(cal, ev, method, case.filter_ms, folder)
+            result.methods[method] = run_method(written.calibration, ev, method, case.filter_ms, folder, durations)
     return result
 
 
@@ -110,6 +134,12 @@ def summarise(results: list[WalkerResult]) -> dict:
             "max_pct_worst": round(float(maxes.max()), 3) if ok else None,
             "failed": len(results) - len(ok),
         }
+        rescored = [m.rescored for m in ok if m.rescored is not None]
+        if rescored:
+            out[method]["without_double_strides"] = {
+                "mean_pct_median": round(float(np.median([r[0] for r in rescored])), 3),
+                "max_pct_median": round(float(np.median([r[1] for r in rescored])), 3),
+            }
     return out
 
 
@@ -124,15 +154,19 @@ def meets(summary: dict) -> dict[str, bool]:
 
 
 def problems(results: list[WalkerResult]) -> list[str]:
-    """CLI failures and evaluations that scored a different number of strides than the recording holds."""
+    """CLI failures, and calibrations/evaluations using a different number of strides than the recording holds."""
     found = []
     for r in results:
         for method, m in r.methods.items():
+            name = f"{r.scenario}[{r.index}] {method}"
             if m.error is not None:
-                found.append(f"{r.scenario}[{r.index}] {method}: {m.error}")
-            elif r.strides_in_recording is not None and m.strides != r.strides_in_recording:
-                found.append(f"{r.scenario}[{r.index}] {method}: scored {m.strides} strides, "
-                             f"recording has {r.strides_in_recording} heel-strike-to-heel-strike intervals")
+                found.append(f"{name}: {m.error}")
+                continue
+            if m.calibration_strides != r.calibration_strides:
+                found.append(f"{name}: calibrated on {m.calibration_strides} strides, "
+                             f"the walk has {r.calibration_strides} complete strides")
+            if m.strides != r.evaluation_strides:
+                found.append(f"{name}: scored {m.strides} strides, the trial has {r.evaluation_strides}")
     return found
 
 

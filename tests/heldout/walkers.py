@@ -294,14 +294,19 @@ def record(walker: Walker, sensor: Sensor, trial: Trial, seed: int) -> pd.DataFr
             frame["heel_pressure"] = np.maximum(0.0, 2.0 + 220.0 * load)
     if trial.nan_row is not None:
         frame.loc[trial.nan_row, "tibia_angle_deg"] = np.nan
+    frame.attrs["complete_strides"] = in_recording.size - (missed is not None) - 1
     return frame
 
 
-def true_strides(frame: pd.DataFrame) -> int:
-    """Complete strides the recording's own heel-strike column defines (rising edges of heel_strike)."""
+def strike_rows(frame: pd.DataFrame) -> np.ndarray:
+    """Rows where heel_strike rises (a held flag that is already 1 at the first sample is no strike)."""
     flag = frame["heel_strike"].to_numpy()
-    rising = np.flatnonzero((flag[1:] > 0) & (flag[:-1] == 0)) + 1
-    return max(0, rising.size - 1)
+    return np.flatnonzero((flag[1:] > 0) & (flag[:-1] == 0)) + 1
+
+
+def true_strides(frame: pd.DataFrame) -> int:
+    """Complete strides the recording's own heel-strike column defines."""
+    return max(0, strike_rows(frame).size - 1)
 
 
 def write(frame: pd.DataFrame, path: Path) -> Path:
@@ -385,10 +390,21 @@ def make_case(scenario: str, walker_index: int, base_seed: int = 20240607) -> Ca
     return _case(scenario, np.random.default_rng(seed))
 
 
-def write_case(case: Case, folder: Path, seed: int) -> tuple[Path, Path]:
-    """Write the calibration and evaluation recordings of a case; returns their paths."""
+@dataclass(frozen=True)
+class Written:
+    """Where a case's recordings are and how many complete strides the sensor registered in each."""
+
+    calibration: Path
+    evaluation: Path
+    calibration_strides: int
+    evaluation_strides: int
+
+
+def write_case(case: Case, folder: Path, seed: int) -> Written:
+    """Write the calibration and evaluation recordings of a case."""
     cal_sensor, cal_trial = case.calibration
     ev_sensor, ev_trial = case.evaluation
-    cal = write(record(case.walker, cal_sensor, cal_trial, seed), folder / f"calibration{case.suffix}")
-    ev = write(record(case.walker, ev_sensor, ev_trial, seed + 1), folder / f"evaluation{case.suffix}")
-    return cal, ev
+    cal = record(case.walker, cal_sensor, cal_trial, seed)
+    ev = record(case.walker, ev_sensor, ev_trial, seed + 1)
+    return Written(write(cal, folder / f"calibration{case.suffix}"), write(ev, folder / f"evaluation{case.suffix}"),
+                   cal.attrs["complete_strides"], ev.attrs["complete_strides"])
