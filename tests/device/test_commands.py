@@ -101,7 +101,9 @@ def test_mode_rules_and_estop_latch(start_device, connect, wait_for, calibrated)
     assert "estop" in kinds() and {"kind": "fault", "fault": "estop"}.items() <= next(
         e for e in events if e.get("fault") == "estop").items()
     modes = [(e["mode_requested"], e["estopped"]) for e in events if e["kind"] == "mode_changed"]
-    assert ("pvic", False) in modes and ("off", True) in modes and modes[-1] == ("passive", False)
+    # hvc and the estop may land on the same tick (then hvc never ran): the events follow the ticks
+    assert modes.index(("pvic", False)) < modes.index(("off", True)) < len(modes) - 1
+    assert modes[-1] == ("passive", False)
 
 
 def test_sim_command_changes_the_virtual_patient(start_device, connect, wait_for):

@@ -8,6 +8,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import zenoh
@@ -27,7 +28,6 @@ MONITOR_PERIOD_S = 0.05
 FAULT_HOLD_S = 0.5
 """A fault counts as active until it has not been seen for this long."""
 _FAULTS = FIELD_INDEX["faults"]
-_MODE = FIELD_INDEX["mode"]
 _VERSION = FIELD_INDEX["config_version"]
 
 
@@ -52,16 +52,29 @@ class FaultTracker:
         return raised, cleared
 
 
+@dataclass
+class LoopState:
+    """What the monitor learns from the control loop at each of its checks."""
+
+    record: tuple | None
+    """The last telemetry record (None before the first tick)."""
+    faults_seen: int
+    """Fault bits of every tick since the previous check."""
+    mode_changes: list[tuple[float, tuple[str, str, bool], tuple[str, str, bool]]]
+    """(Unix time, (mode, requested, estopped) now, before), one per tick on which they changed: exact, however
+    quickly commands follow each other."""
+
+
 class DeviceNode:
     """Publishes what the control loop hands over and answers queries, on its own threads.
 
     `status_source(fault_names, fault_mask)` builds the status dict (called on the monitor and query threads);
-    `loop_state()` returns (last telemetry record or None, fault bits seen since the previous call).
+    `loop_state()` returns a LoopState and resets what it accumulates.
     """
 
     def __init__(self, session: zenoh.Session, device_id: str, handoff: TelemetryHandoff,
                  commands: CommandHandler, status_source: Callable[[list[str], int], dict[str, Any]],
-                 loop_state: Callable[[], tuple[tuple | None, int]]) -> None:
+                 loop_state: Callable[[], LoopState]) -> None:
         self.session = session
         self.device_id = device_id
         self.handoff = handoff
@@ -99,9 +112,9 @@ class DeviceNode:
         self._token = self.session.liveliness().declare_token(keys.alive(d))
 
     # ---- called from anywhere ----
-    def emit(self, kind: str, data: dict[str, Any]) -> None:
-        """Queue an event; the monitor thread publishes it."""
-        self._events.put(Event(kind, time.time(), data))
+    def emit(self, kind: str, data: dict[str, Any], t: float | None = None) -> None:
+        """Queue an event (at Unix time `t`, default now); the monitor thread publishes it."""
+        self._events.put(Event(kind, time.time() if t is None else t, data))
 
     def status(self) -> dict[str, Any]:
         return self._status_source(fault_names(self._faults.active), self._faults.active)
@@ -133,27 +146,23 @@ class DeviceNode:
                 return
 
     def _monitor(self) -> None:
-        last_key: tuple | None = None
+        last_version: int | None = None
         last_status = 0.0
         last_dropped = 0
         while not self._stop.wait(MONITOR_PERIOD_S):
             now = time.monotonic()
-            record, seen = self._loop_state()
-            raised, cleared = self._faults.update(seen, now)
+            state = self._loop_state()
+            raised, cleared = self._faults.update(state.faults_seen, now)
             for name in raised:
                 self.emit("fault", {"fault": name})
             for name in cleared:
                 self.emit("fault_cleared", {"fault": name})
-            if record is not None:
-                c = self.commands.controller
-                key = (record[_MODE], c.mode, c.estopped, record[_VERSION])
-                if last_key is not None and key[:3] != last_key[:3]:
-                    self.emit("mode_changed", {"mode": key[0], "mode_requested": key[1], "estopped": key[2],
-                                               "previous": last_key[0]})
-                changed = key != last_key or raised or cleared
-                last_key = key
-            else:
-                changed = False
+            for t, (mode, requested, estopped), before in state.mode_changes:
+                self.emit("mode_changed", {"mode": mode, "mode_requested": requested, "estopped": estopped,
+                                           "previous": before[0], "previous_requested": before[1]}, t)
+            version = state.record[_VERSION] if state.record is not None else None
+            changed = bool(raised or cleared or state.mode_changes) or version != last_version
+            last_version = version
             dropped = self.handoff.dropped
             if dropped != last_dropped:
                 self.emit("telemetry_dropped", {"dropped": dropped})

@@ -12,6 +12,7 @@ import secrets
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,7 @@ from .backend import Backend
 from .command_handler import CommandHandler
 from .handoff import TelemetryHandoff
 from .loop_stats import LoopStatsRecorder
-from .node import DeviceNode
+from .node import DeviceNode, LoopState
 from .rt_loop import SPIN_S, RealtimeLoop
 
 log = logging.getLogger("pvitune.device")
@@ -42,7 +43,7 @@ STATS_REFRESH_S = 1.0
 SESSION_CLOSE_S = 2.0
 MAX_STATS_WINDOW = 1 << 22
 """Ticks of timing history kept at most (64 MB); --stats-json percentiles cover the last this many."""
-_FAULTS, _TORQUE_CMD = FIELD_INDEX["faults"], FIELD_INDEX["torque_cmd_nm"]
+_MODE, _FAULTS, _TORQUE_CMD = FIELD_INDEX["mode"], FIELD_INDEX["faults"], FIELD_INDEX["torque_cmd_nm"]
 
 
 @dataclass
@@ -113,6 +114,8 @@ class DeviceRuntime:
             self.handoff = TelemetryHandoff()
             self.last_record: tuple | None = None
             self._faults_seen = 0
+            self._mode_key: tuple[str, str, bool] | None = None
+            self._mode_changes: deque = deque(maxlen=256)
             self._stopping = threading.Event()
             self._loop_stop = threading.Event()
             self._fade_t0: float | None = None
@@ -147,6 +150,11 @@ class DeviceRuntime:
             record = record[:_TORQUE_CMD] + (torque,) + record[_TORQUE_CMD + 1:]  # telemetry shows the fade
         backend.write_torque(torque, k, b)
         self._faults_seen |= record[_FAULTS]
+        mode_key = (record[_MODE], controller.mode, controller.estopped)
+        if mode_key != self._mode_key:
+            if self._mode_key is not None:
+                self._mode_changes.append((t_unix, mode_key, self._mode_key))
+            self._mode_key = mode_key
         self.last_record = record
         self.handoff.put((t_unix, record))
 
@@ -173,9 +181,12 @@ class DeviceRuntime:
     def _emit(self, kind: str, data: dict[str, Any]) -> None:
         self.node.emit(kind, data)
 
-    def _take_loop_state(self) -> tuple[tuple | None, int]:
+    def _take_loop_state(self) -> LoopState:
         seen, self._faults_seen = self._faults_seen, 0
-        return self.last_record, seen
+        changes = []
+        while self._mode_changes:
+            changes.append(self._mode_changes.popleft())
+        return LoopState(self.last_record, seen, changes)
 
     def _loop_summary(self) -> LoopStats:
         now = time.monotonic()
@@ -188,7 +199,7 @@ class DeviceRuntime:
         record, c = self.last_record, self.controller
         status = Status(
             t=time.time(), device_id=self.options.device_id, instance=self.instance, backend=self.backend.name,
-            can_walk=self.backend.can_walk, mode=record[FIELD_INDEX["mode"]] if record else c.mode,
+            can_walk=self.backend.can_walk, mode=record[_MODE] if record else c.mode,
             mode_requested=self.commands.mode_requested, estopped=c.estopped,
             config_version=record[FIELD_INDEX["config_version"]] if record else c.version, faults=faults,
             fault_mask=fault_mask, uptime_s=round(time.monotonic() - self.started, 3), rate_hz=self.options.rate_hz,
