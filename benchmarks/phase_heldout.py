@@ -5,7 +5,8 @@ Each walker of each scenario (tests/heldout/walkers.py, numpy/pandas only) is ca
 and evaluated on a separate 32-40 s trial, by running the CLI as a user would, once with `--method paper` and once
 with the default `fused`. Prints one JSON object: per scenario and overall the median over walkers of the mean and
 max circular error (and the worst walker), CLI failures, stride-count mismatches, and the fraction of scenarios
-meeting the targets (fused: mean <= 1.0 %, max <= 4 %; paper: mean <= 1.6 %).
+meeting the targets (fused: mean <= 1.0 %, max <= 4 %; paper: mean <= 1.6 %; a scenario where a calibration
+was refused does not meet them).
 
     .venv/bin/python benchmarks/phase_heldout.py [--walkers 8] [--scenarios clean raw_100hz ...] [--jobs 2]
 """
@@ -120,8 +121,9 @@ def run_walker(scenario: str, index: int, keep: Path | None) -> WalkerResult:
     return result
 
 
-def summarise(results: list[WalkerResult]) -> dict:
-    """Medians (and worst) over walkers per method; failures listed."""
+def summarise(results: list[WalkerResult], rescored: bool = True) -> dict:
+    """Medians (and worst) over walkers per method, failures counted; with `rescored`, also the medians without
+    double strides where a scenario has them."""
     out: dict = {"walkers": len(results)}
     for method in METHODS:
         ok = [r.methods[method] for r in results if r.methods[method].error is None]
@@ -134,11 +136,11 @@ def summarise(results: list[WalkerResult]) -> dict:
             "max_pct_worst": round(float(maxes.max()), 3) if ok else None,
             "failed": len(results) - len(ok),
         }
-        rescored = [m.rescored for m in ok if m.rescored is not None]
-        if rescored:
+        figures = [m.rescored for m in ok if m.rescored is not None]
+        if rescored and figures:
             out[method]["without_double_strides"] = {
-                "mean_pct_median": round(float(np.median([r[0] for r in rescored])), 3),
-                "max_pct_median": round(float(np.median([r[1] for r in rescored])), 3),
+                "mean_pct_median": round(float(np.median([f[0] for f in figures])), 3),
+                "max_pct_median": round(float(np.median([f[1] for f in figures])), 3),
             }
     return out
 
@@ -191,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
         "targets": TARGETS,
         "walkers_per_scenario": args.walkers,
         "scenarios": per_scenario,
-        "overall": summarise(results),
+        "overall": summarise(results, rescored=False),
         "fraction_of_scenarios_meeting": {
             method: round(sum(s["meets_targets"][method] for s in per_scenario.values()) / len(per_scenario), 3)
             for method in METHODS
