@@ -13,6 +13,7 @@ import json
 import shutil
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
@@ -178,22 +179,24 @@ def test_negative_filter_window_is_a_one_line_error(clean, tmp_path):
 FAIR_SCENARIOS = ("clean", "raw_220hz", "pressure_volts", "contact_flag")
 
 
+def _both_methods_on(scenario: str, folder: Path) -> dict[str, float]:
+    """Calibrate one walker once and evaluate its held-out trial with each method."""
+    case = W.make_case(scenario, 1)
+    written = W.write_case(case, folder, seed=23)
+    extra = [] if case.filter_ms is None else ["--filter-velocity-ms", case.filter_ms]
+    done = cli("phase", "calibrate", written.calibration, "-o", folder / "cal.yaml", *extra)
+    assert done.returncode == 0, f"{scenario}: {done.stderr}"
+    return {m: evaluate_json(written.evaluation, folder / "cal.yaml", "--method", m, *extra)["mean_abs_error_pct"]
+            for m in ("paper", "fused")}
+
+
 @pytest.fixture(scope="module")
 def both_methods(tmp_path_factory):
-    """Mean error of paper and fused on one walker of each fair scenario (calibrate once, evaluate twice)."""
-    results = {}
-    for scenario in FAIR_SCENARIOS:
-        folder = tmp_path_factory.mktemp(scenario)
-        case = W.make_case(scenario, 1)
-        written = W.write_case(case, folder, seed=23)
-        extra = [] if case.filter_ms is None else ["--filter-velocity-ms", case.filter_ms]
-        done = cli("phase", "calibrate", written.calibration, "-o", folder / "cal.yaml", *extra)
-        assert done.returncode == 0, f"{scenario}: {done.stderr}"
-        results[scenario] = {
-            m: evaluate_json(written.evaluation, folder / "cal.yaml", "--method", m, *extra)["mean_abs_error_pct"]
-            for m in ("paper", "fused")
-        }
-    return results
+    """Mean error of paper and fused on one walker of each fair scenario (two walkers at a time)."""
+    folders = {scenario: tmp_path_factory.mktemp(scenario) for scenario in FAIR_SCENARIOS}
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {s: pool.submit(_both_methods_on, s, folder) for s, folder in folders.items()}
+        return {s: future.result() for s, future in futures.items()}
 
 
 def test_fused_is_at_least_as_good_as_paper_on_average(both_methods):
