@@ -46,6 +46,7 @@ def assert_one_line_error(done: subprocess.CompletedProcess, *words: str) -> Non
     """Exit 2, nothing on stdout, exactly one stderr line `pvitune: ...` naming every word."""
     lines = done.stderr.strip().splitlines()
     assert done.returncode == 2, done.stderr
+    assert done.stdout == "", done.stdout
     assert len(lines) == 1, done.stderr
     assert lines[0].startswith("pvitune: ")
     for word in words:
