@@ -22,6 +22,8 @@ from pvitune.link import DeviceClient
 from .conftest import ENV, Demo, Device, artifact, stop_process, wait_for, websocket_handshake
 
 VIEWPORT = {"width": 1920, "height": 1080}
+SMALL_VIEWPORT = {"width": 1280, "height": 800}
+"""For tabs nobody screenshots: software WebGL renders a smaller window faster."""
 WAIT_S = 15.0
 """Generous: the browser renders WebGL in software, and the test machine may be busy."""
 STRIP = "[data-testid=status-strip]"
@@ -43,8 +45,8 @@ def client(demo: Demo) -> Iterator[DeviceClient]:
     c.close()
 
 
-def open_dashboard(browser, url: str):
-    page = browser.new_page(viewport=VIEWPORT)
+def open_dashboard(browser, url: str, viewport: dict | None = None):
+    page = browser.new_page(viewport=viewport or VIEWPORT)
     page.goto(url)
     page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=30000)
     notice = page.locator("#webgl-software-rendering button")  # headless Chromium renders WebGL in software
@@ -203,7 +205,7 @@ def test_refused_mode_shows_the_devices_reason(page, client: DeviceClient):
 
 
 def test_two_tabs_see_one_state(browser, demo: Demo, page):
-    other = open_dashboard(browser, demo.url)
+    other = open_dashboard(browser, demo.url, SMALL_VIEWPORT)
     try:
         _type_value(page, "Value (Nm/deg/kg)", "0.0610")
         other_summary = other.locator("[data-testid=tune-summary]")

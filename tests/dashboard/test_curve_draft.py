@@ -145,7 +145,10 @@ def test_revert_goes_back_to_the_device_and_can_be_undone(config):
     assert d.curve("stiffness")[1][1] == 0.07
 
 
-def test_display_range_widens_to_show_every_knot():
-    assert display_range("stiffness", [0.02, 0.05]) == (0.0, 0.15)
+def test_display_range_is_round_and_widens_to_show_every_knot():
+    assert display_range("stiffness", [0.02, 0.05]) == (0.0, 0.2)
+    assert display_range("theta_eq", [-15.0, 4.0]) == (-20.0, 20.0)
     lo, hi = display_range("stiffness", [0.02, 0.4])
     assert lo <= 0.0 and hi > 0.4
+    step = (hi - lo) / 4
+    assert step in (0.1, 0.2, 0.25, 0.5)

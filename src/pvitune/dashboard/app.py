@@ -30,12 +30,14 @@ from .panels.phase_portrait import PhasePortrait
 from .panels.safety import SafetyControls
 from .panels.status_strip import StatusStrip
 from .panels.tuning import TuningControls
-from .scene_geometry import configure_camera
+from .scene_geometry import configure_scene
 from .server import secure_viser_server
 
 log = logging.getLogger(__name__)
 
 REFRESH_HZ = 30.0
+SCENE_EVERY = 2
+"""The 3D scene is updated every SCENE_EVERY-th refresh (15 Hz)."""
 TABS = (("Tune", viser.Icon.ADJUSTMENTS), ("Patient", viser.Icon.USER))
 DEFAULT_PANELS: tuple[PanelFactory, ...] = (
     StatusStrip, SafetyControls, PhasePortrait, GaitPlot, EmgBars, JointPlots, LegView, CurveEditor,
@@ -63,11 +65,14 @@ class DashboardApp:
             self.server = secure_viser_server(host, port, label="pvitune")
         self.server.gui.configure_theme(control_width="large", show_logo=False, show_share_button=False,
                                         brand_color=(28, 126, 214))
-        configure_camera(self.server)
+        configure_scene(self.server)
         self.layout = Layout.build(self.server, TABS)
         self.context = PanelContext(self.server, session, self.layout)
         self.panels: list[Panel] = [factory(self.context) for factory in (*DEFAULT_PANELS, *extra_panels)]
+        self._gui_refreshers = [p.refresh for p in self.panels if hasattr(p, "refresh")]
+        self._scene_refreshers = [p.refresh_scene for p in self.panels if hasattr(p, "refresh_scene")]
         self.stats = RefreshStats()
+        self._failed: set[str] = set()
         self._period = 1.0 / refresh_hz
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="dashboard-refresh", daemon=True)
@@ -83,13 +88,21 @@ class DashboardApp:
         frame = self.session.poll()
         if not self.server.get_clients():
             return  # nobody watching: keep draining, skip drawing (a new tab gets the next frame)
-        with self.server.atomic():
-            for panel in self.panels:
-                try:
-                    panel.refresh(frame)
-                except Exception:  # one broken panel must not blank the others
-                    log.exception("panel %s failed to refresh", type(panel).__name__)
+        self._draw(self._gui_refreshers, frame)
+        if self.stats.frames % SCENE_EVERY == 0:
+            self._draw(self._scene_refreshers, frame)
         self.stats.frames += 1
+
+    def _draw(self, refreshers: list, frame) -> None:
+        with self.server.atomic():
+            for refresh in refreshers:
+                try:
+                    refresh(frame)
+                except Exception:  # one broken panel must not blank the others (logged once per kind of panel)
+                    name = type(refresh.__self__).__name__
+                    if name not in self._failed:
+                        self._failed.add(name)
+                        log.exception("panel %s failed to refresh (further failures not logged)", name)
 
     def _run(self) -> None:
         next_t = time.perf_counter()

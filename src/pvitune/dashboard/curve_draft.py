@@ -23,7 +23,8 @@ MIN_KNOT_GAP_PCT = 0.5
 MIN_KNOTS = 3
 CURVE_TITLES = {"stiffness": "Stiffness K", "damping": "Damping B", "theta_eq": "Equilibrium angle"}
 DISPLAY_RANGES = {"stiffness": (0.0, 0.15), "damping": (0.0, 0.006), "theta_eq": (-15.0, 15.0)}
-"""Default vertical extent of each curve in the editor (the device accepts a wider range: CURVE_RANGES)."""
+"""Least vertical extent of each curve in the editor (the device accepts a wider range: CURVE_RANGES)."""
+DISPLAY_TICKS = 5
 VALUE_DECIMALS = {"stiffness": 4, "damping": 5, "theta_eq": 2}
 TYPING_MERGE_S = 2.0
 """Keystrokes into the same field within this time are one undo step (a number input sends every keystroke)."""
@@ -43,14 +44,26 @@ def impedance_from_curves(curves: Curves, names: tuple[str, ...] = CURVE_NAMES) 
 
 
 def display_range(name: str, values: tuple[float, ...] | list[float]) -> tuple[float, float]:
-    """The editor's vertical extent: the default range, widened to show every knot."""
+    """The editor's vertical extent: the default range widened to show every knot, on round tick values
+    (DISPLAY_TICKS ticks, a 1/2/2.5/5 x 10^k step apart)."""
     lo, hi = DISPLAY_RANGES[name]
     finite = [v for v in values if math.isfinite(v)]
     if finite:
         span = hi - lo
         lo = min(lo, min(finite) - 0.05 * span)
         hi = max(hi, max(finite) + 0.05 * span)
-    return lo, hi
+    step = _nice_ceil((hi - lo) / (DISPLAY_TICKS - 1))
+    while True:
+        nice_lo = math.floor(lo / step + 1e-9) * step
+        nice_hi = nice_lo + step * (DISPLAY_TICKS - 1)
+        if nice_hi >= hi - 1e-12:
+            return round(nice_lo, 12), round(nice_hi, 12)
+        step = _nice_ceil(step * 1.001)
+
+
+def _nice_ceil(x: float) -> float:
+    exponent = 10.0 ** math.floor(math.log10(x))
+    return next(m * exponent for m in (1.0, 2.0, 2.5, 5.0, 10.0) if m * exponent >= x * (1 - 1e-9))
 
 
 def format_value(name: str, value: float) -> str:
@@ -86,6 +99,8 @@ class CurveDraft:
         """(curve, knot, field) of the last typed edit and when, to merge keystrokes into one undo step."""
         self.revision = 0
         """Bumped on every change, so panels redraw only when something changed."""
+        self.edits = 0
+        """Bumped on every change the clinician makes (not when the device moves on)."""
 
     # ---- reading ----
     @property
@@ -149,6 +164,7 @@ class CurveDraft:
     # ---- editing (each call is one undo step unless inside a drag) ----
     def _commit(self, curves: Curves, typing: tuple[str, int, str] | None = None) -> None:
         self.revision += 1
+        self.edits += 1
         now = time.monotonic()
         merge_typing = (typing is not None and self._typing is not None and self._typing[0] == typing
                         and now - self._typing[1] < TYPING_MERGE_S and self._pos > 0)
@@ -250,6 +266,7 @@ class CurveDraft:
             if self._pos > 0:
                 self._pos -= 1
                 self.revision += 1
+                self.edits += 1
 
     def redo(self) -> None:
         with self._lock:
@@ -257,6 +274,7 @@ class CurveDraft:
             if self._pos < len(self._history) - 1:
                 self._pos += 1
                 self.revision += 1
+                self.edits += 1
 
     # ---- the device moved on ----
     def device_changed(self, config: dict[str, Any], version: int) -> None:
@@ -279,6 +297,7 @@ class CurveDraft:
         with self._lock:
             self.base_version = self.device_version
             self.revision += 1
+            self.edits += 1
 
     def pushed(self, version: int, config: dict[str, Any] | None = None) -> None:
         """The device acknowledged our push as `version`."""

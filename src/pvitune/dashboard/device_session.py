@@ -23,8 +23,9 @@ from .live_data import StrideTracker, TelemetryRing
 
 log = logging.getLogger(__name__)
 
-STALE_TELEMETRY_S = 0.6
-"""No telemetry for this long while the device is present: shown as a lost data stream."""
+STALE_TELEMETRY_S = 0.5
+"""No telemetry for this long (the device sends 220 samples/s) means the link is lost, whatever the Zenoh session
+says yet: its lease notices a silent peer only after about 1.5 s."""
 WINDOW_S = 10.0
 """History the time plots show."""
 PING_PERIOD_S = 1.0
@@ -55,6 +56,8 @@ class Frame:
     """Device present and its config/status fetched."""
     streaming: bool
     """Telemetry arrived in the last STALE_TELEMETRY_S."""
+    telemetry_age_s: float
+    """Seconds since the last telemetry arrived (inf before the first)."""
     lost_for_s: float
     """Seconds since the device was last seen (0 while connected)."""
     device_id: str
@@ -141,6 +144,7 @@ class DeviceSession:
         cfg_msg = self.client.last_config
         return Frame(
             now=now, connected=connected, streaming=now - self._last_sample_wall < STALE_TELEMETRY_S,
+            telemetry_age_s=now - self._last_sample_wall if math.isfinite(self._last_sample_wall) else math.inf,
             lost_for_s=0.0 if connected else now - self._last_seen_wall, device_id=self.device_id,
             status=status, config=cfg_msg.get("config") if cfg_msg else None,
             config_version=self._config_version, latest=self.ring.latest, window=self.ring.window(WINDOW_S),

@@ -6,8 +6,11 @@ right: the status strip, the emergency stop and the mode buttons on top — outs
 then one tab per task ("Tune", "Patient", ...).
 
 A panel is a class built with a `PanelContext` (it adds its GUI elements where it belongs) that has
-`refresh(frame)`, called about 30 times a second with the latest `Frame`. Adding a feature (e.g. the calibration
-wizards) is one more panel module: `ctx.layout.add_tab("Calibrate")` gives it a tab, `ctx.session` the device.
+`refresh(frame)` for its GUI elements, called about 30 times a second with the latest `Frame`, and/or
+`refresh_scene(frame)` for what it draws in the 3D scene, called half as often in a separate batch (the browser
+applies GUI-only batches without re-rendering the 3D view, which is what keeps the plots fluid on a slow machine).
+Adding a feature (e.g. the calibration wizards) is one more panel module: `ctx.layout.add_tab("Calibrate")` gives
+it a tab, `ctx.session` the device.
 """
 
 from __future__ import annotations
@@ -18,15 +21,15 @@ from typing import Any, Protocol
 
 import viser
 
-from .device_session import DeviceSession, Frame
+from .device_session import DeviceSession
 
 ANKLE_WIDTH = 370
 CONTROLS_WIDTH = 400
 
 
 class Panel(Protocol):
-    def refresh(self, frame: Frame) -> None:
-        """Bring the panel up to date; called on the refresh thread inside `server.atomic()`."""
+    """Has `refresh(frame)` (GUI) and/or `refresh_scene(frame)` (3D scene); both run on the refresh thread inside
+    `server.atomic()`."""
 
 
 PanelFactory = Callable[["PanelContext"], Panel]

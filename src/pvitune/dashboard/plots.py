@@ -31,7 +31,8 @@ class LinePlot:
         self.n_lines = len(lines)
         self.x_range, self.y_range = x_range, y_range
         self._labels = (x_label, y_label)
-        empty = tuple(np.full(n, np.nan) for _ in range(self.n_lines + 1))
+        # A finite x column from the start: uPlot draws no x ticks for a chart created with only NaN x values.
+        empty = (np.linspace(*x_range, n), *(np.full(n, np.nan) for _ in range(self.n_lines)))
         self.handle = gui.add_uplot(
             empty, (uplot.Series(label=x_label), *lines), scales=self._scales(), height=height,
             axes=self._axes(),

@@ -14,11 +14,11 @@ import numpy as np
 EDITOR_WIDTH = 2.0
 """World units for 100 % of the stride."""
 EDITOR_HEIGHT = 0.9
-KNEE = (1.0, 0.0, 1.95)
+KNEE = (1.0, 0.0, 2.2)
 """The knee is pinned; the shank swings from it with the tibia angle."""
-SHANK_LENGTH = 0.42
-CAMERA_POSITION = (0.95, -10.0, 1.0)
-CAMERA_LOOK_AT = (0.95, 0.0, 1.0)
+SHANK_LENGTH = 0.6
+CAMERA_POSITION = (0.95, -10.5, 1.05)
+CAMERA_LOOK_AT = (0.95, 0.0, 1.05)
 CAMERA_FOV_RAD = math.radians(20.0)
 
 
@@ -44,8 +44,10 @@ def pitch_wxyz(angle_deg: float) -> tuple[float, float, float, float]:
     return (math.cos(half), 0.0, math.sin(half), 0.0)
 
 
-def configure_camera(server) -> None:
-    """The initial view every new browser tab gets (a user may still orbit; 'Reset view' brings it back)."""
+def configure_scene(server) -> None:
+    """No shadows (nothing here needs them, and they are the costliest part of rendering without a GPU), and the
+    initial view every new browser tab gets (a user may still orbit; viser's 'Reset View' brings it back)."""
+    server.scene.configure_default_lights(enabled=True, cast_shadow=False)
     cam = server.initial_camera
     cam.position = CAMERA_POSITION
     cam.look_at = CAMERA_LOOK_AT

@@ -10,8 +10,9 @@ from __future__ import annotations
 import html
 import math
 
-MEASURED = "#1c7ed6"
-MEASURED_OLD = "rgba(28,126,214,0.28)"
+MEASURED = "#1864ab"
+MEASURED_LAST = "#4dabf7"
+MEASURED_OLD = "rgba(77,171,247,0.35)"
 REFERENCE = "#868e96"
 REFERENCE_BAND = "rgba(134,142,150,0.16)"
 EXPECTED = "#2f9e44"
@@ -51,3 +52,21 @@ def box(inner: str, colour: str = "#f1f3f5", border: str = "#dee2e6", testid: st
     tid = f' data-testid="{esc(testid)}"' if testid else ""
     return (f'<div{tid} style="background:{colour};border:1px solid {border};border-radius:6px;'
             f'padding:6px 9px;margin:2px 0;font-size:0.86em;line-height:1.45">{inner}</div>')
+
+
+def swatch(colour: str, label: str, dashed: bool = False, band: str = "") -> str:
+    """One legend entry: a short line (or a band behind it) and its label."""
+    line = f"border-top:{'2px dashed' if dashed else '3px solid'} {colour};"
+    back = f"background:{band};" if band else ""
+    return (f"<span style='display:inline-flex;align-items:center;gap:4px;margin-right:10px;white-space:nowrap'>"
+            f"<span style='display:inline-block;width:18px;height:8px;{back}{line}margin-top:6px'></span>"
+            f"{esc(label)}</span>")
+
+
+def no_data_note(frame_connected: bool, streaming: bool) -> str:
+    """Red line over live plots whose data stopped (empty while data flows)."""
+    if frame_connected and streaming:
+        return ""
+    why = "the device is not connected" if not frame_connected else "no telemetry is arriving"
+    return (f"<div style='color:{DANGER};font-weight:600;padding:2px 4px'>⚠ Not live: {why}. "
+            "The plots show the last data received.</div>")

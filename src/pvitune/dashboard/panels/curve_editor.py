@@ -18,7 +18,7 @@ import viser
 from ...control.curves import PeriodicCurve
 from ...control.impedance import CURVE_NAMES, CURVE_UNITS
 from ...reference import TOE_OFF_PCT
-from ..curve_draft import CURVE_TITLES, VALUE_DECIMALS, CurveDraft, display_range, format_value
+from ..curve_draft import CURVE_TITLES, DISPLAY_TICKS, VALUE_DECIMALS, CurveDraft, display_range, format_value
 from ..device_session import Frame
 from ..preview import reference_band
 from ..layout import PanelContext
@@ -30,7 +30,6 @@ EVAL_PCT = np.linspace(0.0, 100.0, 201)
 KNOT_RADIUS = 0.022
 Y_KNOTS, Y_LINES = -0.05, -0.02
 """Depth order towards the camera (-y): knots in front of the lines."""
-VALUE_TICKS = 5
 
 
 @dataclass
@@ -92,6 +91,9 @@ class CurveEditor:
         self._value.on_update(self._typed_value)
         self._knot_ops.on_click(self._on_knot_op)
         self._drawn: tuple | None = None
+        """What the inputs show; None forces a refresh."""
+        self._charted: tuple | None = None
+        """What the chart shows."""
         self._value_problem = ""
         """Why the typed value text is not a number (shown under the inputs), or empty."""
         self._shown_value: tuple[str, int, float] | None = None
@@ -102,7 +104,7 @@ class CurveEditor:
         w, h = EDITOR_WIDTH, EDITOR_HEIGHT
         grid_x = np.arange(0.0, 101.0, 10.0)
         grid = [((pct_to_x(p), Y_LINES + 0.01, 0.0), (pct_to_x(p), Y_LINES + 0.01, h)) for p in grid_x]
-        grid += [((0.0, Y_LINES + 0.01, z), (w, Y_LINES + 0.01, z)) for z in np.linspace(0.0, h, VALUE_TICKS)]
+        grid += [((0.0, Y_LINES + 0.01, z), (w, Y_LINES + 0.01, z)) for z in np.linspace(0.0, h, DISPLAY_TICKS)]
         scene.add_line_segments("/editor/grid", np.asarray(grid, dtype=np.float32), RGB["grid"], thickness=1.0,
                                 thickness_units="screen")
         for p in grid_x[::2]:
@@ -112,7 +114,7 @@ class CurveEditor:
                         anchor="top-center", font_screen_scale=0.85)
         self._yticks = [scene.add_label(f"/editor/ytick/{i}", "", position=(-0.03, 0.0, z), anchor="center-right",
                                         font_screen_scale=0.85)
-                        for i, z in enumerate(np.linspace(0.0, h, VALUE_TICKS))]
+                        for i, z in enumerate(np.linspace(0.0, h, DISPLAY_TICKS))]
         self._title = scene.add_label("/editor/title", "", position=(0.0, 0.0, h + 0.04), anchor="bottom-left")
         self._toe_off_line = scene.add_line_segments(
             "/editor/toe_off", np.asarray([[(0.0, Y_LINES, 0.0), (0.0, Y_LINES, h)]], dtype=np.float32),
@@ -146,7 +148,6 @@ class CurveEditor:
     def _click_handler(self, i: int):
         async def on_click(_event: viser.SceneNodePointerEvent) -> None:
             self.sel.knot = i
-            self._drawn = None
         return on_click
 
     def _drag_handler(self, i: int):
@@ -179,13 +180,11 @@ class CurveEditor:
             return
         self.sel.curve = CURVE_OPTIONS[self._curve.value]
         self.sel.knot = 0
-        self._drawn = None
 
     def _on_knot(self, event: viser.GuiEvent) -> None:
         if event.client is None:
             return
         self.sel.knot = int(self._knot.value) - 1
-        self._drawn = None
 
     def _typed(self, event: viser.GuiEvent, pct: float | None = None, value: float | None = None) -> None:
         draft = self._session.draft
@@ -200,7 +199,6 @@ class CurveEditor:
         value = _parse(self._value.value)
         self._value_problem = "" if value is not None or not self._value.value.strip() else \
             f"“{self._value.value}” is not a number"
-        self._drawn = None
         if value is not None:
             self._shown_value = (self.sel.curve, self._index(draft), value)
             self._typed(event, value=value)
@@ -219,7 +217,6 @@ class CurveEditor:
         except ValueError as exc:
             self._knot_info.content = f"<div style='color:{DANGER};font-size:0.85em'>{esc(exc)}</div>"
             return
-        self._drawn = None
 
     def _index(self, draft: CurveDraft) -> int:
         n = len(draft.curve(self.sel.curve)[0])
@@ -227,17 +224,32 @@ class CurveEditor:
         return self.sel.knot
 
     # ---- refresh ----
+    def _key(self, draft: CurveDraft, frame: Frame) -> tuple:
+        return (draft.revision, self.sel.curve, self.sel.knot, self.sel.drag_range, frame.config_version,
+                self._value_problem)
+
     def refresh(self, frame: Frame) -> None:
+        """The inputs in the Tune tab mirror the selected knot."""
+        draft = self._session.draft
+        if draft is None:
+            return
+        key = self._key(draft, frame)
+        if key != self._drawn:
+            self._drawn = key
+            self._mirror_inputs(draft, frame)
+
+    def refresh_scene(self, frame: Frame) -> None:
+        """The chart: curves and knots when they changed, the 'now' line always."""
         draft = self._session.draft
         if draft is None:
             self._title.text = "Curve editor: waiting for the device's configuration…"
             return
-        key = (draft.revision, self.sel.curve, self.sel.knot, self.sel.drag_range, frame.config_version)
-        if key != self._drawn:
-            self._drawn = key
-            self._redraw(draft, frame)
+        key = self._key(draft, frame)
+        if key != self._charted:
+            self._charted = key
+            self._draw_chart(draft, frame)
         gait = (frame.latest or {}).get("gait_pct")
-        if isinstance(gait, (int, float)) and math.isfinite(gait):
+        if isinstance(gait, (int, float)) and math.isfinite(gait) and frame.streaming:
             x = pct_to_x(gait)
             self._playhead.visible = True
             self._playhead.points = np.asarray([[(x, Y_LINES - 0.005, 0.0), (x, Y_LINES - 0.005, EDITOR_HEIGHT)]],
@@ -245,7 +257,7 @@ class CurveEditor:
         else:
             self._playhead.visible = False
 
-    def _redraw(self, draft: CurveDraft, frame: Frame) -> None:
+    def _draw_chart(self, draft: CurveDraft, frame: Frame) -> None:
         name = self.sel.curve
         pct, value = draft.curve(name)
         dev_pct, dev_value = draft.device_curves()[name]
@@ -262,17 +274,22 @@ class CurveEditor:
             sphere.position = (pct_to_x(p), Y_KNOTS, float(np.clip(value_to_z(v, lo, hi), -0.05, EDITOR_HEIGHT + 0.05)))
             sphere.color = RGB["selected"] if k == i else RGB["draft"]
             sphere.scale = 1.5 if k == i else 1.0
-        for label, tick in zip(self._yticks, np.linspace(lo, hi, VALUE_TICKS)):
-            label.text = format_value(name, float(tick))
+        for label, tick in zip(self._yticks, np.linspace(lo, hi, DISPLAY_TICKS)):
+            label.text = f"{float(tick):g}"
         self._title.text = f"{CURVE_TITLES[name]} ({CURVE_UNITS[name]}) · drag a knot, or type exact values →"
         toe_off = TOE_OFF_PCT[reference_band(frame.status)]
         self._toe_off_line.position = (pct_to_x(toe_off), 0.0, 0.0)
         self._stance_label.position = (pct_to_x(toe_off) / 2, 0.0, EDITOR_HEIGHT - 0.01)
         self._swing_label.position = (pct_to_x((toe_off + 100.0) / 2), 0.0, EDITOR_HEIGHT - 0.01)
         self._stance_label.text = f"stance (to toe-off at {toe_off:g} %)"
-        # GUI mirrors the selection (these assignments do not re-enter the callbacks: event.client is None)
-        label = next(k for k, v in CURVE_OPTIONS.items() if v == name)
-        self._curve.value = label
+
+    def _mirror_inputs(self, draft: CurveDraft, frame: Frame) -> None:
+        """These assignments do not re-enter the callbacks (their event.client is None)."""
+        name = self.sel.curve
+        pct, value = draft.curve(name)
+        dev_pct, dev_value = draft.device_curves()[name]
+        i = self._index(draft)
+        self._curve.value = next(k for k, v in CURVE_OPTIONS.items() if v == name)
         self._knot.max = max(2, len(pct))
         self._knot.value = i + 1
         decimals = VALUE_DECIMALS[name]

@@ -19,9 +19,13 @@ from ..layout import PanelContext
 from ..live_data import GRID_PCT
 from ..plots import LinePlot, nice_range, series
 from ..preview import DEFAULT_STRIDE_S, expected_torque_per_kg, reference_band, reference_kinematics
-from ..style import DRAFT, EXPECTED, MEASURED, MEASURED_OLD, MUTED, REFERENCE, REFERENCE_BAND, esc, fmt
+from ..style import (DRAFT, EXPECTED, MEASURED, MEASURED_LAST, MEASURED_OLD, MUTED, REFERENCE, REFERENCE_BAND,
+                     esc, fmt, no_data_note, swatch)
 
 OLD_STRIDES = 2
+TORQUE_RANGE = (-1.5, 0.5)
+"""Nm/kg; grows to fit."""
+POWER_RANGE = (-1.0, 2.0)
 
 
 def stride_time(frame: Frame) -> float:
@@ -33,8 +37,15 @@ def stride_time(frame: Frame) -> float:
 
 
 def _stride_series() -> list[uplot.Series]:
-    old = [series(f"stride −{OLD_STRIDES - i}", MEASURED_OLD, 1.2) for i in range(OLD_STRIDES)]
-    return [*old, series("current stride", MEASURED, 2.2)]
+    """Older strides faint, the last complete stride clear, the one in progress bold and dark."""
+    old = [series(f"stride −{OLD_STRIDES - i}", MEASURED_OLD if i < OLD_STRIDES - 1 else MEASURED_LAST,
+                  1.2 if i < OLD_STRIDES - 1 else 2.0) for i in range(OLD_STRIDES)]
+    return [*old, series("current stride", MEASURED, 2.6)]
+
+
+LEGEND = (swatch(MEASURED, "this stride") + swatch(MEASURED_LAST, "last stride") + swatch(MEASURED_OLD, "before")
+          + swatch(REFERENCE, "able-bodied ±1 SD", dashed=True, band=REFERENCE_BAND)
+          + swatch(EXPECTED, "expected (device curves)") + swatch(DRAFT, "expected (your draft)", dashed=True))
 
 
 class JointPlots:
@@ -46,16 +57,17 @@ class JointPlots:
             self._angle = LinePlot(gui, "gait %", "ankle angle (deg)", [
                 series("reference", REFERENCE, 1.4, dash=(6, 4)), series("ref +1 SD", REFERENCE_BAND, 0.5),
                 series("ref −1 SD", REFERENCE_BAND, 0.5), *_stride_series()], (0, 100), (-20, 20), height=200,
-                bands=(uplot.Band(series=(2, 3), fill=REFERENCE_BAND),))
+                bands=(uplot.Band(series=(2, 3), fill=REFERENCE_BAND),), legend=False)
             self._torque = LinePlot(gui, "gait %", "torque (Nm/kg)", [
                 series("reference", REFERENCE, 1.4, dash=(6, 4)), series("expected, device", EXPECTED, 1.6),
-                series("expected, draft", DRAFT, 1.8, dash=(3, 2)), *_stride_series()], (0, 100), (-1.8, 0.6),
-                height=220)
+                series("expected, draft", DRAFT, 1.8, dash=(3, 2)), *_stride_series()], (0, 100), TORQUE_RANGE,
+                height=220, legend=False)
             self._power = LinePlot(gui, "gait %", "power (W/kg)", [
-                series("reference", REFERENCE, 1.4, dash=(6, 4)), *_stride_series()], (0, 100), (-1.0, 2.5),
-                height=190)
+                series("reference", REFERENCE, 1.4, dash=(6, 4)), *_stride_series()], (0, 100), POWER_RANGE,
+                height=190, legend=False)
             self._peaks = gui.add_html("")
         self._expected_key: tuple | None = None
+        self._mode: str | None = None
         self._expected: tuple[np.ndarray, np.ndarray] = (np.full(GRID_PCT.size, np.nan),) * 2
 
     def _expected_torques(self, frame: Frame, band: str, stride_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -95,19 +107,32 @@ class JointPlots:
         self._torque.set_data(GRID_PCT, np.interp(GRID_PCT, kin.pct, kin.torque_nm_per_kg), device, drafted,
                               *traces("torque_nm", 1.0 / mass))
         self._power.set_data(GRID_PCT, np.interp(GRID_PCT, kin.pct, kin.power_w_per_kg), *traces("power_w", 1.0 / mass))
+        mode = (frame.status or {}).get("mode")
+        if mode != self._mode:
+            self._mode = mode
+            self._reset_ranges()
         if strides:
             self._fit_ranges([s.curves for s in strides], mass, kin)
         self._caption.content = (
-            f"<div style='font-size:0.85em;padding:2px 4px;color:{MUTED}'>Each stride from heel strike (0 %) to the "
-            f"next; current stride bold. Reference: able-bodied, <b>{esc(band)}</b> walking, dashed "
-            f"(<span title='{esc(CITATION)}'>Schwartz et al. 2008</span>).</div>")
+            no_data_note(frame.connected, frame.streaming)
+            + f"<div style='font-size:0.82em;padding:2px 4px;line-height:1.6'>{LEGEND}</div>"
+            f"<div style='font-size:0.8em;padding:0 4px;color:{MUTED}'>Heel strike (0 %) to heel strike; reference "
+            f"<b>{esc(band)}</b> walking (<span title='{esc(CITATION)}'>Schwartz et al. 2008</span>); torque and "
+            "power per kg body mass.</div>")
         self._peaks.content = _peaks(strides[-1].curves if strides else None, mass, kin)
 
     def _fit_ranges(self, curves: list[dict[str, np.ndarray]], mass: float, kin) -> None:
+        """Grow the torque and power axes to fit (never shrink them: a new range rebuilds the chart, and axes that
+        jump from stride to stride are hard to read); they start over when the mode changes."""
         torque = np.concatenate([c["torque_nm"] / mass for c in curves] + [kin.torque_nm_per_kg])
         power = np.concatenate([c["power_w"] / mass for c in curves] + [kin.power_w_per_kg])
-        self._torque.set_ranges(y_range=nice_range(np.nanmin(torque), np.nanmax(torque), 0.5, 1.5))
-        self._power.set_ranges(y_range=nice_range(np.nanmin(power), np.nanmax(power), 0.5, 2.0))
+        for plot, values, step, span in ((self._torque, torque, 0.5, 1.5), (self._power, power, 0.5, 2.0)):
+            lo, hi = nice_range(np.nanmin(values), np.nanmax(values), step, span)
+            plot.set_ranges(y_range=(min(lo, plot.y_range[0]), max(hi, plot.y_range[1])))
+
+    def _reset_ranges(self) -> None:
+        self._torque.set_ranges(y_range=TORQUE_RANGE)
+        self._power.set_ranges(y_range=POWER_RANGE)
 
 
 def _peaks(curves: dict[str, np.ndarray] | None, mass: float, kin) -> str:

@@ -17,35 +17,42 @@ from ..scene_geometry import KNEE, SHANK_LENGTH, pitch_wxyz
 from ..style import RGB, fmt
 from .status_strip import MODE_LABELS
 
-FOOT_LENGTH, FOOT_HEIGHT, FOOT_WIDTH = 0.26, 0.05, 0.09
-HEEL_BEHIND_ANKLE = 0.05
+FOOT_LENGTH, FOOT_HEIGHT, FOOT_WIDTH = 0.36, 0.07, 0.12
+HEEL_BEHIND_ANKLE = 0.07
+
+
+FLAT = {"cast_shadow": False, "receive_shadow": False}
 
 
 class LegView:
     def __init__(self, ctx: PanelContext) -> None:
         scene = ctx.server.scene
         self._knee = scene.add_frame("/leg", show_axes=False, position=KNEE)
-        scene.add_icosphere("/leg/knee", radius=0.045, color=RGB["shank"])
-        scene.add_box("/leg/socket", color=(206, 212, 218), dimensions=(0.11, 0.11, 0.12), position=(0, 0, 0.02))
-        scene.add_cylinder("/leg/pylon", radius=0.022, height=SHANK_LENGTH, color=RGB["shank"],
-                           position=(0.0, 0.0, -SHANK_LENGTH / 2))
+        scene.add_icosphere("/leg/knee", radius=0.06, color=RGB["shank"], **FLAT)
+        scene.add_box("/leg/socket", color=(206, 212, 218), dimensions=(0.15, 0.15, 0.2), position=(0, 0, -0.04),
+                      **FLAT)
+        scene.add_cylinder("/leg/pylon", radius=0.03, height=SHANK_LENGTH, color=RGB["shank"],
+                           position=(0.0, 0.0, -SHANK_LENGTH / 2), **FLAT)
         self._ankle = scene.add_frame("/leg/ankle", show_axes=False, position=(0.0, 0.0, -SHANK_LENGTH))
-        scene.add_icosphere("/leg/ankle/joint", radius=0.03, color=RGB["joint"])
+        scene.add_icosphere("/leg/ankle/joint", radius=0.04, color=RGB["joint"], **FLAT)
         foot_centre = (FOOT_LENGTH / 2 - HEEL_BEHIND_ANKLE, 0.0, -FOOT_HEIGHT / 2 - 0.02)
         scene.add_box("/leg/ankle/foot", color=RGB["foot"], dimensions=(FOOT_LENGTH, FOOT_WIDTH, FOOT_HEIGHT),
-                      position=foot_centre)
+                      position=foot_centre, **FLAT)
         self._ghost = scene.add_frame("/leg/ghost", show_axes=False, position=(0.0, 0.0, -SHANK_LENGTH))
         scene.add_box("/leg/ghost/foot", color=(134, 142, 150), opacity=0.3,
-                      dimensions=(FOOT_LENGTH, FOOT_WIDTH * 0.9, FOOT_HEIGHT), position=foot_centre)
-        self._label = scene.add_label("/leg_label", "", position=(KNEE[0] + 0.42, 0.0, KNEE[2] - 0.1),
-                                      anchor="center-left", font_screen_scale=0.95)
-        self._title = scene.add_label("/leg_title", "Prosthesis (side view, walking →)",
-                                      position=(KNEE[0], 0.0, KNEE[2] + 0.22), anchor="bottom-center")
+                      dimensions=(FOOT_LENGTH, FOOT_WIDTH * 0.9, FOOT_HEIGHT), position=foot_centre, **FLAT)
+        self._label = scene.add_label("/leg_label", "", position=(KNEE[0] + 0.5, 0.0, KNEE[2] - 0.25),
+                                      anchor="center-left", font_screen_scale=1.0)
+        self._title = scene.add_label("/leg_title", "Prosthesis, side view (walking →)",
+                                      position=(KNEE[0], 0.0, KNEE[2] + 0.15), anchor="bottom-center")
 
-    def refresh(self, frame: Frame) -> None:
+    def refresh_scene(self, frame: Frame) -> None:
         s = frame.latest
         if s is None:
             self._label.text = "waiting for telemetry…"
+            return
+        if not (frame.connected and frame.streaming):
+            self._label.text = "⚠ NOT LIVE\nno data from\nthe device"
             return
         tibia, ankle = _num(s.get("tibia_angle_deg")), _num(s.get("ankle_angle_deg"))
         if math.isfinite(tibia):

@@ -15,7 +15,7 @@ import numpy as np
 from ..device_session import Frame
 from ..layout import PanelContext
 from ..plots import LinePlot, nice_range, series
-from ..style import MEASURED, MUTED, REFERENCE, DANGER, esc, fmt
+from ..style import DANGER, MEASURED, MUTED, REFERENCE, esc, fmt, no_data_note
 
 RAW_LABELS = ("tibia angle θ (deg)", "tibia velocity θ̇ (deg/s)")
 SCALED_LABELS = ("Θ = θ − x0 (deg)", "k (θ̇ − y0) (deg)")
@@ -77,7 +77,7 @@ class PhasePortrait:
         else:
             title = "Phase portrait · raw (no phase calibration yet)"
             detail = "x: tibia angle (deg), y: tibia velocity (deg/s); calibrate to centre it on the critical point"
-        self._caption.content = _caption(title, detail)
+        self._caption.content = no_data_note(frame.connected, frame.streaming) + _caption(title, detail)
 
     def _set_ranges(self, x: np.ndarray, y: np.ndarray, calibrated: bool) -> None:
         if not np.isfinite(x).any():

@@ -49,5 +49,5 @@ class SafetyControls:
         self._result.content = box(inner, colour, border, testid)
 
     def refresh(self, frame: Frame) -> None:
-        # The estop stays usable even when the link looks down: its reply (or its absence) is shown.
-        self._modes.disabled = not frame.connected
+        """Nothing live here: the buttons stay usable even when the link looks down (viser cannot disable a button
+        group anyway), and a command that gets no reply says so."""

@@ -39,8 +39,10 @@ def _strip(colour: str, line1: str, line2: str, line3: str, data: str = "") -> s
 def render(frame: Frame) -> str:
     status: dict[str, Any] = frame.status or {}
     latest = frame.latest or {}
-    data = (f'data-connected="{int(frame.connected)}" data-seq="{esc(latest.get("seq", ""))}" '
-            f'data-t="{esc(latest.get("t", ""))}" data-mode="{esc(status.get("mode", ""))}" '
+    live = frame.connected and frame.streaming
+    data = (f'data-connected="{int(live)}" data-seq="{esc(latest.get("seq", ""))}" '
+            f'data-t="{esc(latest.get("t", ""))}" data-t-unix="{esc(latest.get("t_unix", ""))}" '
+            f'data-mode="{esc(status.get("mode", ""))}" '
             f'data-version="{esc(frame.config_version if frame.config_version is not None else "")}"')
     device = f"<b>{esc(frame.device_id)}</b>"
     if not frame.connected:
@@ -49,7 +51,12 @@ def render(frame: Frame) -> str:
                       f"<span style='color:{DANGER}'>{esc(lost)}</span>",
                       "<span style='color:#495057'>The prosthesis keeps running its last settings. "
                       "Controls come back when it reconnects.</span>", data)
-    stream = "" if frame.streaming else " " + badge("NO TELEMETRY", WARNING)
+    if not frame.streaming:
+        age = frame.telemetry_age_s
+        since = f"for {age:.1f} s" if age != float("inf") else "yet"
+        return _strip(DANGER, f"{badge('NO DATA FROM THE DEVICE', DANGER)} {device}",
+                      f"<span style='color:{DANGER}'>no telemetry {esc(since)}: the link may be lost</span>",
+                      "<span style='color:#495057'>The prosthesis keeps running its last settings.</span>", data)
     backend = esc(status.get("backend", "?"))
     mode = status.get("mode", "?")
     requested = status.get("mode_requested", mode)
@@ -65,7 +72,7 @@ def render(frame: Frame) -> str:
     jitter_colour = WARNING if isinstance(jitter, (int, float)) and jitter > JITTER_WARN_MS else "inherit"
     latency = frame.link_latency_ms
     lat_colour = WARNING if math.isfinite(latency) and latency > LATENCY_WARN_MS else "inherit"
-    line1 = (f"{badge('CONNECTED', OK)} {device} · {backend}{stream} · mode {mode_html}")
+    line1 = (f"{badge('CONNECTED', OK)} {device} · {backend} · mode {mode_html}")
     line2 = (f"config <b>v{esc(frame.config_version)}</b> · loop {fmt(loop.get('rate_hz'), 1, ' Hz')} "
              f"<span style='color:{jitter_colour}'>(jitter p99 {fmt(jitter, 2, ' ms')})</span> · "
              f"<span style='color:{lat_colour}'>link {fmt(latency, 1, ' ms')}</span>")

@@ -37,6 +37,8 @@ class TuningControls:
         self._push.on_click(lambda _e: self.push())
         self._pushing = threading.Lock()
         self._drawn: tuple | None = None
+        self._result_edits: int | None = None
+        """`draft.edits` when the last push result was shown: the next edit clears it (it would mislead)."""
 
     def _draft_op(self, op) -> None:
         draft = self._session.draft
@@ -57,6 +59,7 @@ class TuningControls:
             problems = draft.problems()
             if problems:
                 self._result.content = _refused("Not sent: the device would refuse these values.", "", problems)
+                self._result_edits = draft.edits
                 return None
             n = len(draft.changes())
             self._push.disabled = True
@@ -72,6 +75,7 @@ class TuningControls:
                 self._result.content = _refused(f"Device refused the push (sent against v{base}) at {stamp}.",
                                                 reply.error, reply.fields)
             self._drawn = None
+            self._result_edits = draft.edits
             return reply
         finally:
             self._pushing.release()
@@ -82,6 +86,9 @@ class TuningControls:
             self._summary.content = box(f"<span style='color:{MUTED}'>Waiting for the device's configuration…</span>")
             self._push.disabled = True
             return
+        if self._result_edits is not None and draft.edits != self._result_edits:
+            self._result.content = ""
+            self._result_edits = None
         key = (draft.revision, frame.connected, self._pushing.locked())
         if key == self._drawn:
             return
