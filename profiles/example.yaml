@@ -38,7 +38,8 @@ phase:
       max_error_pct: 2.7958
       cv_mean_error_pct: 0.4071
       cv_max_error_pct: 2.8875
-      reversal_fraction: 0.0514
+      reversal_fraction: 0.0072
+      excluded_strides: 0
     date: '2025-03-12'
 emg:
   mva_gas: 0.8676784

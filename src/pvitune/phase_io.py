@@ -38,12 +38,16 @@ class WalkData:
 
 def walk_data(rec: Recording, filter_velocity_ms: float | None = None) -> WalkData:
     """Columns t, tibia_angle_deg, tibia_velocity_dps and heel strikes (from `heel_strike` 0/1 or `heel_pressure`)."""
+    if rec.data.empty:
+        raise RecordingError("the recording has no samples")
     t = rec.finite_column("t")
     theta = rec.finite_column("tibia_angle_deg")
     vel = rec.finite_column("tibia_velocity_dps")
     if t.size < 2 or np.any(np.diff(t) <= 0):
         raise RecordingError("column 't' must be strictly increasing")
     rate = 1.0 / float(np.median(np.diff(t)))
+    if filter_velocity_ms is not None and not filter_velocity_ms >= 0:
+        raise RecordingError(f"--filter-velocity-ms: must be >= 0, got {filter_velocity_ms:g}")
     if filter_velocity_ms:
         vel = moving_average(vel, window_samples(filter_velocity_ms, rate))
     strikes = _heel_strikes(rec, t)
@@ -66,6 +70,9 @@ def _heel_strikes(rec: Recording, t: np.ndarray) -> np.ndarray:
 
 def calibrate_recording(data: WalkData, strides: int | None = None, method: str = "fused") -> PhaseConfig:
     """CPC calibration on the first `strides` complete strides (all by default)."""
+    available = max(data.strikes.size - 1, 0)
+    if strides is not None and strides > available:
+        raise RecordingError(f"--strides {strides}: the recording has only {available} complete strides")
     s = Strides.from_recording(data.t, data.theta, data.thetadot, data.strikes, strides)
     cal = calibrate_phase(s)
     return cal.to_phase_config(method, {"date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")})
@@ -105,10 +112,13 @@ class Evaluation:
     per_stride: list[dict]
     method: str
 
+    excluded_strides: list[int]
+    """Strides (1-based) not scored: their period was far from the median (a missed or double heel strike)."""
+
     def to_dict(self) -> dict:
         return {"strides": self.strides, "mean_abs_error_pct": round(self.mean_abs_error_pct, 4),
                 "max_abs_error_pct": round(self.max_abs_error_pct, 4), "method": self.method,
-                "per_stride": self.per_stride}
+                "per_stride": self.per_stride, "excluded_strides": self.excluded_strides}
 
 
 def estimate(data: WalkData, phase: PhaseConfig) -> np.ndarray:
@@ -123,31 +133,55 @@ def estimate(data: WalkData, phase: PhaseConfig) -> np.ndarray:
 
 
 def evaluate(data: WalkData, phase: PhaseConfig) -> Evaluation:
-    """Circular error of the estimate against heel-strike ground truth on every complete stride."""
+    """Circular error of the estimate against heel-strike ground truth on every complete, regular stride.
+
+    The estimator runs over every sample; strides whose period is far from the median (a missed heel strike
+    makes one stride of two) are not scored, since their time-normalised ground truth is wrong.
+    """
     if data.strikes.size < 2:
         raise RecordingError(f"too few strides: {max(data.strikes.size - 1, 0)} complete strides, need at least 1")
     _check_fit(data, phase)
     truth, stride = ground_truth_pct(data.t, data.strikes)
     err = circular_error(estimate(data, phase), truth)
+    _, odd = Strides.from_recording(data.t, data.theta, data.thetadot, data.strikes).regular()
     per = []
     for j in range(data.strikes.size - 1):
+        if j in odd:
+            continue
         e = err[stride == j]
         i = int(np.argmax(e))
         per.append({"stride": j + 1, "mean_abs_error_pct": round(float(e.mean()), 4),
                     "max_abs_error_pct": round(float(e[i]), 4),
                     "max_at_gait_pct": round(float(truth[stride == j][i]), 2)})
-    inside = stride >= 0
-    return Evaluation(len(per), float(err[inside].mean()), float(err[inside].max()), per, phase.method)
+    if not per:
+        raise RecordingError("no regular stride to score: every stride's period is far from the median")
+    scored = np.isin(stride, [p["stride"] - 1 for p in per])
+    return Evaluation(len(per), float(err[scored].mean()), float(err[scored].max()), per, phase.method,
+                      [j + 1 for j in odd])
+
+
+FIT_HEEL_STRIKE_DEG = 60.0
+"""At heel strike phi must lie within this of where the calibration put heel strike."""
 
 
 def _check_fit(data: WalkData, phase: PhaseConfig) -> None:
-    """Refuse a calibration whose centred portrait does not wind once clockwise per stride on this recording."""
+    """Refuse a calibration that does not fit: the centred portrait must wind once clockwise per stride, and
+    heel strikes must fall where the calibration's map puts 0 % (a sensor mounted the other way round or another
+    walker's calibration does not)."""
     phi = phase_deg_array(data.theta, data.thetadot, phase.cpc)
-    bad = 0
     n = data.strikes.size - 1
+    bad = 0
     for a, b in zip(data.strikes[:-1], data.strikes[1:]):
         turns = (np.mod(np.diff(phi[a:b]) + 180.0, 360.0) - 180.0).sum() / 360.0
         bad += not -1.25 < turns < -0.75
     if bad > n / 2:
         raise RecordingError(f"calibration does not fit the recording: in {bad} of {n} strides the calibrated "
                              "portrait does not wind once clockwise around its centre (another walker or sensor?)")
+    r = np.deg2rad(phi[data.strikes])
+    at_strike = np.degrees(np.arctan2(np.sin(r).mean(), np.cos(r).mean()))
+    expected = float(phase.phase_map.phi_deg[0])
+    off = abs((at_strike - expected + 180.0) % 360.0 - 180.0)
+    if off > FIT_HEEL_STRIKE_DEG:
+        raise RecordingError(f"calibration does not fit the recording: heel strikes fall at phi = {at_strike % 360:.0f}"
+                             f" deg, the calibration expects about {expected % 360:.0f} deg (a sensor mounted or "
+                             "signed differently, or another walker's calibration?)")

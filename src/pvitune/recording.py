@@ -30,7 +30,12 @@ class Recording:
         """A numeric column as floats; missing or non-numeric columns are a RecordingError naming them."""
         if name not in self.data.columns:
             raise RecordingError(f"missing column {name!r}")
-        values = pd.to_numeric(self.data[name], errors="coerce").to_numpy(dtype=float)
+        raw = self.data[name]
+        values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
+        text = np.flatnonzero(np.isnan(values) & raw.notna().to_numpy())
+        if text.size:
+            raise RecordingError(f"non-numeric value {raw.iloc[int(text[0])]!r} in column {name!r} "
+                                 f"at row {int(text[0]) + 1}")
         return values
 
     def finite_column(self, name: str) -> np.ndarray:

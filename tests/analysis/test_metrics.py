@@ -89,7 +89,8 @@ def test_strides_from_heel_pressure_when_there_is_no_heel_strike_column():
     data["heel_pressure"] = np.where(pct < 35.0, 0.9, 0.0)
     data = data.drop(columns="heel_strike")
     s = segment(data)
-    assert len(s) == 8
+    # the recording starts on a loaded heel: that first sample is not a heel strike, so the first stride is partial
+    assert len(s) == 7 and s.starts[0] == 250
     assert np.allclose(np.diff(data.t.to_numpy()[s.starts]), 1.25, atol=0.01)
 
 

@@ -142,13 +142,8 @@ def test_too_few_strides_is_refused(clean, tmp_path):
                           "strides")
 
 
-REVERSED_IMU_XFAIL = pytest.mark.xfail(
-    strict=True, reason="known deviation: a 180-degree-rotated portrait (angle and rate negated) still winds "
-    "clockwise around the calibrated centre for this walker, so evaluate scores it (mean ~25 %, exit 0)")
-
-
 @pytest.mark.parametrize("sensor_change", [
-    pytest.param({"angle_sign": -1.0}, id="imu_mounted_reversed", marks=REVERSED_IMU_XFAIL),
+    pytest.param({"angle_sign": -1.0}, id="imu_mounted_reversed"),
     pytest.param({"velocity_unit": np.pi / 180}, id="rate_in_rad_per_s"),
 ])
 def test_calibration_that_does_not_fit_is_refused(clean, tmp_path, sensor_change):
@@ -158,8 +153,6 @@ def test_calibration_that_does_not_fit_is_refused(clean, tmp_path, sensor_change
     assert_one_line_error(cli("phase", "evaluate", path, "--calibration", clean["yaml"], "--json"), "calibration")
 
 
-@pytest.mark.xfail(strict=True, reason="known deviation: a held heel_strike flag (or heel_pressure) already high "
-                   "at the first sample is taken as a heel strike, so the partial first stride is calibrated on/scored")
 def test_recording_that_starts_in_heel_contact_counts_only_real_strikes(clean, tmp_path):
     case = clean["case"]
     sensor, trial = case.calibration
@@ -170,8 +163,6 @@ def test_recording_that_starts_in_heel_contact_counts_only_real_strikes(clean, t
     assert report["strides"] == W.true_strides(frame) == frame.attrs["complete_strides"]
 
 
-@pytest.mark.xfail(strict=True, reason="known deviation: a negative --filter-velocity-ms ends in a ValueError "
-                   "traceback (exit 1) instead of a one-line error")
 def test_negative_filter_window_is_a_one_line_error(clean, tmp_path):
     done = cli("phase", "calibrate", clean["cal"], "-o", tmp_path / "out.yaml", "--filter-velocity-ms", "-5")
     assert_one_line_error(done, "filter-velocity-ms")

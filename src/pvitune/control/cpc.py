@@ -21,9 +21,11 @@ from .phase import CpcParams, PhaseMap, phase_deg_array
 
 MIN_STRIDES = 10
 MAP_KNOT_STEP_DEG = 7.5
-MAX_REVERSAL_FRACTION = 0.25
+MAX_REVERSAL_FRACTION = 0.2
 """Refuse when a stride's counter-clockwise (backward) travel of phi exceeds this share of a turn."""
 MAX_FIT_ERROR_PCT = 8.0
+STRIDE_PERIOD_BAND = (0.6, 1.6)
+"""Strides whose period lies outside this band around the median (a missed or a double heel strike) are left out."""
 
 
 @dataclass
@@ -48,13 +50,21 @@ class Strides:
     def subset(self, keep: list[int]) -> Strides:
         return Strides([self.t[i] for i in keep], [self.theta[i] for i in keep], [self.thetadot[i] for i in keep])
 
+    def periods(self) -> np.ndarray:
+        """Each stride's period: from its first sample to the next stride's first (one sample step past its last)."""
+        return np.array([(t[-1] - t[0]) * t.size / max(t.size - 1, 1) for t in self.t])
+
+    def regular(self) -> tuple[Strides, list[int]]:
+        """The strides whose period is within STRIDE_PERIOD_BAND of the median, and the indices of the others."""
+        p = self.periods()
+        lo, hi = STRIDE_PERIOD_BAND
+        med = float(np.median(p)) if p.size else 0.0
+        odd = [i for i, x in enumerate(p) if not lo * med <= x <= hi * med]
+        return self.subset([i for i in range(len(self)) if i not in odd]), odd
+
     def gait_pct(self) -> list[np.ndarray]:
         """Ground truth: time normalised within each stride (the next stride's first sample is 100 %)."""
-        out = []
-        for t in self.t:
-            period = (t[-1] - t[0]) * t.size / max(t.size - 1, 1)
-            out.append(100.0 * (t - t[0]) / period)
-        return out
+        return [100.0 * (t - t[0]) / period for t, period in zip(self.t, self.periods())]
 
 
 @dataclass
@@ -67,7 +77,9 @@ class PhaseQuality:
     cv_mean_error_pct: float
     cv_max_error_pct: float
     reversal_fraction: float
-    """Largest backward (counter-clockwise) travel of phi in one stride, as a share of a turn; 0 is monotone."""
+    """Largest backward (counter-clockwise) excursion of phi in one stride, as a share of a turn; 0 is monotone."""
+    excluded_strides: int = 0
+    """Strides left out because their period was far from the median (a missed or double heel strike)."""
 
     def to_dict(self) -> dict[str, float | int]:
         return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in self.__dict__.items()}
@@ -129,9 +141,13 @@ def _circular_mean_deg(a: np.ndarray) -> float:
 
 
 def reversal_fraction(phi: np.ndarray) -> float:
-    """Counter-clockwise (backward) travel of phi in one stride as a fraction of a full turn."""
-    d = np.mod(np.diff(phi) + 180.0, 360.0) - 180.0
-    return float(d[d > 0].sum() / 360.0)
+    """Largest backward (counter-clockwise) excursion of phi in one stride, as a fraction of a full turn.
+
+    Measured as the furthest phi climbs back above its running minimum, so sensor noise that flickers back and
+    forth does not add up with the sample rate; only a real backward loop of the portrait counts.
+    """
+    unwrapped = np.concatenate(([0.0], np.cumsum(np.mod(np.diff(phi) + 180.0, 360.0) - 180.0)))
+    return float((unwrapped - np.minimum.accumulate(unwrapped)).max() / 360.0)
 
 
 def fit_phase_map(phi_strides: list[np.ndarray], pct_strides: list[np.ndarray]) -> PhaseMap:
@@ -184,8 +200,15 @@ def _fit(strides: Strides) -> tuple[CpcParams, PhaseMap, float]:
 
 
 def calibrate_phase(strides: Strides) -> PhaseCalibration:
-    """CPC calibration with the phi -> gait % map and its quality (in-sample and leave-one-stride-out)."""
+    """CPC calibration with the phi -> gait % map and its quality (in-sample and leave-one-stride-out).
+
+    Strides with an odd period (a missed or double heel strike) are left out when at least 10 others remain.
+    """
     _check_strides(strides)
+    regular, odd = strides.regular()
+    excluded = 0
+    if odd and len(regular) >= MIN_STRIDES:
+        strides, excluded = regular, len(odd)
     cpc, pmap, reversal = _fit(strides)
     err = np.concatenate(_errors(cpc, pmap, strides))
     cv = []
@@ -195,12 +218,12 @@ def calibrate_phase(strides: Strides) -> PhaseCalibration:
         cv.append(_errors(c, m, strides.subset([j]))[0])
     cv_err = np.concatenate(cv)
     quality = PhaseQuality(len(strides), float(err.mean()), float(err.max()), float(cv_err.mean()),
-                           float(cv_err.max()), reversal)
+                           float(cv_err.max()), reversal, excluded)
     if quality.mean_error_pct > MAX_FIT_ERROR_PCT:
         raise CalibrationError(
             f"phase map does not fit: mean gait error {quality.mean_error_pct:.1f} % on the calibration strides "
             f"(at most {MAX_FIT_ERROR_PCT:.0f} %); the portrait is not monotone enough to map")
-    periods = np.array([t[-1] - t[0] + (t[-1] - t[0]) / max(t.size - 1, 1) for t in strides.t])
+    periods = strides.periods()
     return PhaseCalibration(cpc, pmap, quality, float(np.median(periods)),
                             float(max(periods.std() / periods.mean(), 0.005)), _phi_noise(cpc, pmap, strides))
 

@@ -17,6 +17,8 @@ from .phase import PhaseMap
 CORRECTOR_TAU_S = 0.06
 """Time constant with which the estimate is pulled toward the blended target (rate-independent)."""
 PERIOD_MEMORY = 3
+UNMEASURED_PERIOD_DOUBT = 4.0
+"""Timing's spread is taken this much wider until a stride period has been measured on this walk."""
 
 
 def circular_delta(a: float, b: float) -> float:
@@ -49,7 +51,8 @@ class FusedEstimator:
     def __init__(self, phase_map: PhaseMap, stride_s: float, noise: FusionNoise = FusionNoise()) -> None:
         self._map = phase_map
         self._period = stride_s
-        self._periods: list[float] = [stride_s]
+        self._periods: list[float] = []
+        """Periods measured here; until the first, the calibration's period is a guess (the speed may differ)."""
         self._phi_var = noise.phi_noise_deg ** 2
         self._cv = noise.stride_cv
         self._t_hs: float | None = None
@@ -67,7 +70,7 @@ class FusedEstimator:
             progress = 100.0 * (t - self._t_hs) / self._period
             if progress < 110.0:
                 var_map = slope * slope * self._phi_var
-                sd_time = self._cv * max(progress, 1.0)
+                sd_time = self._cv * max(progress, 1.0) * (1.0 if self._periods else UNMEASURED_PERIOD_DOUBT)
                 w_map = sd_time * sd_time / (sd_time * sd_time + var_map)
                 s_time = progress if progress < 99.9 else 99.9
                 target = s_time + w_map * circular_delta(s_map, s_time)
@@ -92,5 +95,7 @@ class FusedEstimator:
             period = t - self._t_hs
             if 0.5 * self._period < period < 1.6 * self._period:
                 self._periods = (self._periods + [period])[-PERIOD_MEMORY:]
-                self._period = sorted(self._periods)[len(self._periods) // 2]
+                ordered = sorted(self._periods)
+                self._period = ordered[len(ordered) // 2] if len(ordered) % 2 else \
+                    0.5 * (ordered[len(ordered) // 2 - 1] + ordered[len(ordered) // 2])
         self._t_hs = t

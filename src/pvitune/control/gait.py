@@ -19,11 +19,15 @@ class HeelStrikeDetector:
     threshold: float = HEEL_THRESHOLD
     hysteresis: float = HEEL_HYSTERESIS
     min_stride_s: float = MIN_STRIDE_S
-    loaded: bool = False
+    loaded: bool | None = None
+    """None until the first sample: starting on a loaded heel is not a heel strike."""
     last_strike_t: float = float("-inf")
 
     def update(self, t: float, heel_pressure: float) -> bool:
         """True on the sample where a new heel strike is detected."""
+        if self.loaded is None:
+            self.loaded = heel_pressure > self.threshold
+            return False
         if self.loaded:
             if heel_pressure < self.threshold - self.hysteresis:
                 self.loaded = False
@@ -50,10 +54,15 @@ def strikes_from_pressure(
 
 
 def strikes_from_flags(flags: np.ndarray) -> np.ndarray:
-    """Sample indices where a 0/1 heel-strike column rises (a one-sample pulse or a held contact flag alike)."""
+    """Sample indices where a 0/1 heel-strike column rises (a one-sample pulse or a held contact flag alike).
+
+    A held flag already high at the first sample is not a strike (the recording may start anywhere in heel
+    contact); a one-sample pulse there is.
+    """
     f = np.asarray(flags) > 0.5
     rising = np.flatnonzero(f[1:] & ~f[:-1]) + 1
-    return np.concatenate(([0], rising)) if f.size and f[0] else rising
+    pulse_at_start = f.size > 1 and f[0] and not f[1]
+    return np.concatenate(([0], rising)) if pulse_at_start else rising
 
 
 def ground_truth_pct(t: np.ndarray, strikes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
