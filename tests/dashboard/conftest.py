@@ -61,19 +61,39 @@ def stop_process(proc: subprocess.Popen, timeout: float = 5.0) -> None:
             proc.wait()
 
 
+@pytest.fixture(scope="session")
+def calibrated_profile(tmp_path_factory) -> Path:
+    """A private copy of the example profile (calibrated: PVIC and PVI-HVC allowed), read once it parses, so that a
+    colleague regenerating profiles/example.yaml mid-run cannot pull it away from a starting device."""
+    import yaml
+
+    def readable():
+        try:
+            text = EXAMPLE_PROFILE.read_text(encoding="utf-8")
+            return text if isinstance(yaml.safe_load(text), dict) else None
+        except (OSError, yaml.YAMLError):
+            return None
+
+    text = wait_for(readable, 10, f"a readable {EXAMPLE_PROFILE}", interval=0.2)
+    path = tmp_path_factory.mktemp("profile") / "example.yaml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
 @dataclass
 class Device:
     """A `pvitune device --backend sim` process."""
 
     endpoint: str
     device_id: str
+    profile: Path | None = None
     proc: subprocess.Popen | None = None
 
-    def start(self, profile: Path | None = EXAMPLE_PROFILE) -> Device:
+    def start(self) -> Device:
         cmd = [sys.executable, "-m", "pvitune", "device", "--backend", "sim", "--id", self.device_id,
                "--listen", self.endpoint, "--log-level", "WARNING"]
-        if profile is not None:
-            cmd += ["--profile", str(profile)]
+        if self.profile is not None:
+            cmd += ["--profile", str(self.profile)]
         self.proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.DEVNULL)
         return self
 
@@ -83,8 +103,8 @@ class Device:
 
 
 @pytest.fixture()
-def device() -> Iterator[Device]:
-    d = Device(f"tcp/127.0.0.1:{free_port()}", "dash-test").start()
+def device(calibrated_profile: Path) -> Iterator[Device]:
+    d = Device(f"tcp/127.0.0.1:{free_port()}", "dash-test", calibrated_profile).start()
     yield d
     d.stop()
 
@@ -98,9 +118,10 @@ class Demo:
 
 
 @pytest.fixture(scope="session")
-def demo() -> Iterator[Demo]:
+def demo(calibrated_profile: Path) -> Iterator[Demo]:
     """`pvitune demo --no-browser` on a free port, as a user runs it."""
-    proc = subprocess.Popen([sys.executable, "-m", "pvitune", "demo", "--no-browser", "--port", str(free_port())],
+    proc = subprocess.Popen([sys.executable, "-m", "pvitune", "demo", "--no-browser", "--port", str(free_port()),
+                             "--profile", str(calibrated_profile)],
                             env=ENV, stdout=subprocess.PIPE, text=True, start_new_session=True)
     assert proc.stdout is not None
     lines: list[str] = []

@@ -71,6 +71,7 @@ class DashboardApp:
         self.panels: list[Panel] = [factory(self.context) for factory in (*DEFAULT_PANELS, *extra_panels)]
         self._gui_refreshers = [p.refresh for p in self.panels if hasattr(p, "refresh")]
         self._scene_refreshers = [p.refresh_scene for p in self.panels if hasattr(p, "refresh_scene")]
+        self._observers = [p.observe for p in self.panels if hasattr(p, "observe")]
         self.stats = RefreshStats()
         self._failed: set[str] = set()
         self._period = 1.0 / refresh_hz
@@ -86,6 +87,11 @@ class DashboardApp:
 
     def refresh_once(self) -> None:
         frame = self.session.poll()
+        for observe in self._observers:
+            try:
+                observe(frame)
+            except Exception:
+                log.exception("panel %s failed to observe a frame", type(observe.__self__).__name__)
         if not self.server.get_clients():
             return  # nobody watching: keep draining, skip drawing (a new tab gets the next frame)
         self._draw(self._gui_refreshers, frame)

@@ -69,6 +69,9 @@ class Frame:
     """Newest telemetry sample."""
     window: dict[str, np.ndarray]
     """Last WINDOW_S of telemetry, numeric columns."""
+    new_samples: list[dict[str, Any]]
+    """The telemetry samples (raw dicts, oldest first) that arrived since the previous frame: what a panel that
+    needs every sample (e.g. a calibration wizard counting strides) consumes. Never drain the client yourself."""
     strides: StrideTracker
     link_latency_ms: float
     """Round trip of the last ping command (NaN if none answered)."""
@@ -148,6 +151,7 @@ class DeviceSession:
             lost_for_s=0.0 if connected else now - self._last_seen_wall, device_id=self.device_id,
             status=status, config=cfg_msg.get("config") if cfg_msg else None,
             config_version=self._config_version, latest=self.ring.latest, window=self.ring.window(WINDOW_S),
+            new_samples=samples,
             strides=self.strides, link_latency_ms=self._ping_ms, samples_lost=self.client.telemetry_stats.missing)
 
     def _on_connection(self, connected: bool) -> None:

@@ -9,6 +9,9 @@ A panel is a class built with a `PanelContext` (it adds its GUI elements where i
 `refresh(frame)` for its GUI elements, called about 30 times a second with the latest `Frame`, and/or
 `refresh_scene(frame)` for what it draws in the 3D scene, called half as often in a separate batch (the browser
 applies GUI-only batches without re-rendering the 3D view, which is what keeps the plots fluid on a slow machine).
+A panel that must see every telemetry sample, browser or not (e.g. a wizard counting strides), also has
+`observe(frame)`, called on every poll even while no browser is connected; `frame.new_samples` holds the samples
+that arrived since the previous poll.
 Adding a feature (e.g. the calibration wizards) is one more panel module: `ctx.layout.add_tab("Calibrate")` gives
 it a tab, `ctx.session` the device.
 """
@@ -28,8 +31,8 @@ CONTROLS_WIDTH = 400
 
 
 class Panel(Protocol):
-    """Has `refresh(frame)` (GUI) and/or `refresh_scene(frame)` (3D scene); both run on the refresh thread inside
-    `server.atomic()`."""
+    """Has `refresh(frame)` (GUI) and/or `refresh_scene(frame)` (3D scene), both run on the refresh thread inside
+    `server.atomic()` while a browser is connected; optionally `observe(frame)`, run on every poll."""
 
 
 PanelFactory = Callable[["PanelContext"], Panel]
