@@ -178,8 +178,9 @@ class DeviceSession:
             return
         if cfg_msg is not self._adopted:
             self._adopt_config()
-        elif status and status.get("config_version") not in (None, cfg_msg.get("version")) and self.client.connected:
-            try:  # the event was missed: fetch it (rare; blocks this refresh for one round trip)
+        elif (status and isinstance(status.get("config_version"), int) and self.client.connected
+              and status["config_version"] > int(cfg_msg.get("version", 0))):
+            try:  # the device runs a newer config but its event was missed: fetch it (rare; one round trip)
                 self.client.config()
             except LinkError as exc:
                 log.info("config refresh failed: %s", exc)

@@ -9,6 +9,9 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
+Y_MARGIN = 0.05
+"""Fraction of the y range added above and below."""
+
 
 def series(label: str, colour: str, width: float = 1.5, dash: tuple[float, ...] | None = None,
            points: float | None = None) -> uplot.Series:
@@ -31,16 +34,14 @@ class LinePlot:
         self.n_lines = len(lines)
         self.x_range, self.y_range = x_range, y_range
         self._labels = (x_label, y_label)
-        # A finite x column from the start: uPlot draws no x ticks for a chart created with only NaN x values.
         empty = (np.linspace(*x_range, n), *(np.full(n, np.nan) for _ in range(self.n_lines)))
         self.handle = gui.add_uplot(
             empty, (uplot.Series(label=x_label), *lines), scales=self._scales(), height=height,
             axes=self._axes(),
-            legend=uplot.Legend(show=legend, live=False), cursor=uplot.Cursor(show=False), bands=bands,
-            padding=(8, 14, 0, 0))
+            legend=uplot.Legend(show=legend, live=False), cursor=uplot.Cursor(show=False), bands=bands)
 
     def _axes(self) -> tuple[uplot.Axis, uplot.Axis]:
-        return (uplot.Axis(label=self._labels[0], size=38, labelSize=18),
+        return (uplot.Axis(label=self._labels[0], size=52, labelSize=20),
                 uplot.Axis(label=self._labels[1], size=48, labelSize=18))
 
     def set_labels(self, x_label: str, y_label: str) -> None:
@@ -49,8 +50,10 @@ class LinePlot:
             self.handle.axes = self._axes()
 
     def _scales(self) -> dict[str, uplot.Scale]:
+        lo, hi = self.y_range
+        margin = Y_MARGIN * (hi - lo)  # the top tick label is clipped when it sits on the chart's edge
         return {"x": uplot.Scale(time=False, auto=False, range=self.x_range),
-                "y": uplot.Scale(auto=False, range=self.y_range)}
+                "y": uplot.Scale(auto=False, range=(lo - margin, hi + margin))}
 
     def set_ranges(self, x_range: tuple[float, float] | None = None, y_range: tuple[float, float] | None = None
                    ) -> None:

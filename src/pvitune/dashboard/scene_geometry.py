@@ -20,6 +20,9 @@ SHANK_LENGTH = 0.6
 CAMERA_POSITION = (0.95, -10.5, 1.05)
 CAMERA_LOOK_AT = (0.95, 0.0, 1.05)
 CAMERA_FOV_RAD = math.radians(20.0)
+CONTENT_BOX = (-0.3, 2.15, -0.3, 2.5)
+"""x and z extent of everything drawn (the editor with its tick labels, the leg with its title)."""
+REFIT_ASPECT_CHANGE = 0.03
 
 
 def pct_to_x(pct: float | np.ndarray) -> float | np.ndarray:
@@ -44,10 +47,45 @@ def pitch_wxyz(angle_deg: float) -> tuple[float, float, float, float]:
     return (math.cos(half), 0.0, math.sin(half), 0.0)
 
 
+def fitted_camera(aspect: float, fov_rad: float = CAMERA_FOV_RAD) -> tuple[tuple, tuple]:
+    """(position, look_at) of a side view that fits CONTENT_BOX in a canvas of this width/height."""
+    x0, x1, z0, z1 = CONTENT_BOX
+    t = math.tan(fov_rad / 2.0)
+    distance = 1.04 * max((z1 - z0) / 2.0 / t, (x1 - x0) / 2.0 / (t * max(aspect, 0.1)))
+    cx, cz = (x0 + x1) / 2.0, (z0 + z1) / 2.0
+    return (cx, -distance, cz), (cx, 0.0, cz)
+
+
+def install_camera_fit(server) -> None:
+    """Fit the view to each browser tab's canvas when it connects and whenever the canvas changes shape (docked
+    panels leave a narrow canvas on a small laptop screen). Orbiting is left alone."""
+    fitted_aspect: dict[int, float] = {}
+
+    @server.on_client_connect
+    def _(client) -> None:
+        @client.camera.on_update
+        def _(camera) -> None:
+            aspect = camera.image_width / max(camera.image_height, 1)
+            last = fitted_aspect.get(client.client_id)
+            if last is not None and abs(aspect - last) / last < REFIT_ASPECT_CHANGE:
+                return
+            fitted_aspect[client.client_id] = aspect
+            position, look_at = fitted_camera(aspect, camera.fov)
+            camera.position = position
+            camera.look_at = look_at
+            camera.up_direction = (0.0, 0.0, 1.0)
+
+    @server.on_client_disconnect
+    def _(client) -> None:
+        fitted_aspect.pop(client.client_id, None)
+
+
 def configure_scene(server) -> None:
-    """No shadows (nothing here needs them, and they are the costliest part of rendering without a GPU), and the
-    initial view every new browser tab gets (a user may still orbit; viser's 'Reset View' brings it back)."""
+    """No shadows (nothing here needs them, and they are the costliest part of rendering without a GPU), the
+    initial view of a new browser tab, refitted to its canvas (a user may still orbit; viser's 'Reset View' brings
+    the initial view back)."""
     server.scene.configure_default_lights(enabled=True, cast_shadow=False)
+    install_camera_fit(server)
     cam = server.initial_camera
     cam.position = CAMERA_POSITION
     cam.look_at = CAMERA_LOOK_AT

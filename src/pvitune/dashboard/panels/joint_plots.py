@@ -81,7 +81,7 @@ class JointPlots:
             drafted = np.full(GRID_PCT.size, np.nan)
             if draft is not None and draft.dirty:
                 curves: Curves = draft.curves
-                drafted = np.interp(GRID_PCT, kin.pct, expected_torque_per_kg(curves, kin))
+                drafted = _where_different(np.interp(GRID_PCT, kin.pct, expected_torque_per_kg(curves, kin)), device)
             self._expected_key, self._expected = key, (device, drafted)
         return self._expected
 
@@ -133,6 +133,14 @@ class JointPlots:
     def _reset_ranges(self) -> None:
         self._torque.set_ranges(y_range=TORQUE_RANGE)
         self._power.set_ranges(y_range=POWER_RANGE)
+
+
+def _where_different(draft: np.ndarray, device: np.ndarray) -> np.ndarray:
+    """The draft's curve only where it departs from the device's (plus one point each side, so the orange piece
+    joins the green line): an unchanged stretch would hide the green line under the orange one."""
+    differs = ~np.isclose(draft, device, rtol=0.0, atol=1e-4)
+    keep = differs | np.roll(differs, 1) | np.roll(differs, -1)
+    return np.where(keep, draft, np.nan)
 
 
 def _peaks(curves: dict[str, np.ndarray] | None, mass: float, kin) -> str:
