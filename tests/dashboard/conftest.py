@@ -147,6 +147,20 @@ def demo(calibrated_profile: Path) -> Iterator[Demo]:
         proc.kill()
         proc.wait()
         raise AssertionError("pvitune demo did not stop on SIGINT within 15 s")
+    wait_for(lambda: not _processes_mentioning(where.group(1)), 5, "the demo's device and dashboard to exit")
+
+
+def _processes_mentioning(text: str) -> list[int]:
+    """Pids whose command line contains `text` (Linux /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if text.encode() in (entry / "cmdline").read_bytes():
+                    found.append(int(entry.name))
+            except OSError:
+                continue
+    return found
 
 
 @pytest.fixture(scope="session")

@@ -37,6 +37,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+def _die_with_parent() -> None:
+    """Linux: the child gets SIGTERM if the demo dies without stopping it (e.g. SIGKILL)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def _pvitune(*args: str) -> list[str]:
     return [sys.executable, "-m", "pvitune", *args]
 
@@ -113,8 +123,9 @@ def run(args: argparse.Namespace) -> int:
                           *(("--profile", str(profile)) if profile else ()))
     dashboard_cmd = _pvitune("dashboard", "--connect", endpoint, "--device", DEMO_DEVICE_ID,
                              "--host", "127.0.0.1", "--port", str(args.port))
-    # Own process group: a Ctrl-C in the terminal reaches only us, and we stop the children in order.
-    group = {"start_new_session": True}
+    # Own sessions: a Ctrl-C in the terminal reaches only us, and we stop the children cleanly; should we die
+    # without doing so, they are told to stop too.
+    group = {"start_new_session": True, "preexec_fn": _die_with_parent if sys.platform.startswith("linux") else None}
     processes: list[subprocess.Popen] = []
     interrupted = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: interrupted.set()) for sig in (signal.SIGINT, signal.SIGTERM)}

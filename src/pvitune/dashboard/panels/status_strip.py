@@ -14,6 +14,8 @@ MODE_LABELS = {"off": "OFF", "passive": "Passive", "pvic": "PVIC", "hvc": "PVI-H
 JITTER_WARN_MS = 1.0
 LATENCY_WARN_MS = 20.0
 BENIGN_FAULTS = {"torque_clamped", "soft_stop"}
+LINK_ONLY = ("If only the link is down, the prosthesis keeps walking with its last settings; the dashboard "
+             "reconnects by itself.")
 """Faults that are the controller's limits doing their job (shown amber, not red)."""
 
 
@@ -49,14 +51,13 @@ def render(frame: Frame) -> str:
         lost = (f"connection lost {frame.lost_for_s:.1f} s ago" if status else "waiting for the device…")
         return _strip(DANGER, f"{badge('DEVICE NOT CONNECTED', DANGER)} {device}",
                       f"<span style='color:{DANGER}'>{esc(lost)}</span>",
-                      "<span style='color:#495057'>The prosthesis keeps running its last settings. "
-                      "Controls come back when it reconnects.</span>", data)
+                      f"<span style='color:#495057'>{LINK_ONLY}</span>", data)
     if not frame.streaming:
         age = frame.telemetry_age_s
         since = f"for {age:.1f} s" if age != float("inf") else "yet"
         return _strip(DANGER, f"{badge('NO DATA FROM THE DEVICE', DANGER)} {device}",
                       f"<span style='color:{DANGER}'>no telemetry {esc(since)}: the link may be lost</span>",
-                      "<span style='color:#495057'>The prosthesis keeps running its last settings.</span>", data)
+                      f"<span style='color:#495057'>{LINK_ONLY}</span>", data)
     backend = esc(status.get("backend", "?"))
     mode = status.get("mode", "?")
     requested = status.get("mode_requested", mode)
