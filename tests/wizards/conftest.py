@@ -60,9 +60,11 @@ class _NoSimBackend:
 
 
 def drive(device: LocalDevice, wizard, max_seconds: float, until=("review", "failed", "done")) -> None:
-    """Feed the wizard 0.05 s of telemetry at a time (as the dashboard does at 20 Hz) until it reaches a step."""
+    """Feed the wizard 0.05 s of telemetry at a time (as the dashboard does at 20 Hz) until it reaches one of the
+    steps `until` (or `until()` is true)."""
+    done = until if callable(until) else lambda: wizard.step in until
     t = 0.0
-    while wizard.step not in until and t < max_seconds:
+    while not done() and t < max_seconds:
         wizard.feed(device.run(0.05))
         wizard.poll()
         t += 0.05

@@ -3,13 +3,12 @@
 import pytest
 
 from pvitune.control.config import config_from_dict
+from pvitune.profiles import MvaSteps, PhaseSteps
 from pvitune.wizards import CocontractionWizard, MvaWizard, PhaseWizard
-from pvitune.wizards.mva import MvaSettings
-from pvitune.wizards.phase import PhaseSettings
 
 
 def test_phase_wizard_calibrates_and_pushes(device, drive):
-    wiz = PhaseWizard(device, PhaseSettings(strides=12))
+    wiz = PhaseWizard(device, PhaseSteps(strides_min=10, strides_max=12))
     assert wiz.view().step == "idle"
     wiz.start()
     assert device.patient.activity == "walk" and device.handler.mode_requested == "passive"
@@ -17,6 +16,7 @@ def test_phase_wizard_calibrates_and_pushes(device, drive):
     view = wiz.view()
     assert view.step == "review", view.error
     assert view.progress_text == "strides 12 / 12"
+    assert "gait" not in wiz.partial_config()  # the device already counts heel strikes at this threshold
     assert view.result["strides"] == 12 and view.result["cv_mean_error_pct"] < 3.0
     portraits = wiz.portraits()
     assert abs(portraits["Theta"].mean()) < abs(portraits["theta"].mean()) + 10
@@ -27,15 +27,28 @@ def test_phase_wizard_calibrates_and_pushes(device, drive):
 
 
 def test_phase_wizard_gives_up_without_strides(device, drive):
-    wiz = PhaseWizard(device, PhaseSettings(strides=10, max_seconds=5))
+    wiz = PhaseWizard(device, PhaseSteps(), no_stride_s=5)
     wiz.start()
     device.sim(activity="stand")
     drive(device, wiz, 10)
-    assert wiz.step == "failed" and "only 0 strides in 5 s" in wiz.error
+    assert wiz.step == "failed" and "only 0 strides in 5 s" in wiz.error and "threshold 0.25" in wiz.error
+
+
+def test_phase_wizard_can_finish_at_the_minimum_and_pushes_its_heel_threshold(device, drive):
+    wiz = PhaseWizard(device, PhaseSteps(strides_min=10, strides_max=40, heel_threshold=0.3))
+    wiz.start()
+    drive(device, wiz, 30, until=lambda: wiz.view().can_finish)
+    assert wiz.step == "walking" and wiz.strides_counted() == 10
+    wiz.finish()
+    assert wiz.step == "review", wiz.error
+    assert wiz.view().result["strides"] + wiz.view().result["excluded_strides"] == 10
+    assert wiz.partial_config()["gait"] == {"heel_threshold": 0.3}
+    assert wiz.accept()["ok"]
+    assert device.handler.config["gait"]["heel_threshold"] == 0.3
 
 
 def test_mva_then_cocontraction_push_a_full_emg_calibration(device, drive):
-    mva = MvaWizard(device, MvaSettings(contractions=2, contract_s=1.5, relax_s=1.5, rest_s=2.0))
+    mva = MvaWizard(device, MvaSteps(contractions=2, contract_s=1.5, relax_s=1.5, rest_s=2.0))
     mva.start()
     assert mva.step == "rest" and device.patient.activity == "rest"
     seen = set()
@@ -51,8 +64,14 @@ def test_mva_then_cocontraction_push_a_full_emg_calibration(device, drive):
     r = mva.result
     assert r.mva_gas > 0 and r.mva_ta > 0 and len(r.peaks_gas) == 2 and len(r.peaks_ta) == 2
     assert max(r.peaks_gas) == r.mva_gas
+    traces = mva.traces()
+    assert [len(traces[m]) for m in ("GAS", "TA")] == [2, 2]
+    t, env = traces["GAS"][0]
+    assert t[0] == 0 and t[-1] == pytest.approx(1.5, abs=0.1) and env.max() - r.rest_gas == r.peaks_gas[0]
     mva.redo_contraction("TA", 1)
-    assert mva.step == "relax"
+    assert mva.step == "relax" and mva.current_label() == "TA 2"
+    drive(device, mva, 10, until=lambda: mva.step == "contract")
+    assert mva.view().prompt == "CONTRACT!" and "dorsiflexion (TA) 2 of 2" in mva.view().progress_text
     drive(device, mva, 10)
     assert mva.step == "review" and len(mva.result.peaks_ta) == 2
     assert mva.accept() is None and mva.step == "done"  # no slopes yet: kept for the co-contraction step

@@ -35,16 +35,29 @@ class StepView:
     progress: float = 0.0
     """0..1 of the whole wizard."""
     progress_text: str = ""
-    """E.g. "strides 7 / 15" or "plantarflexion 2 of 5 - contract! 2 s"."""
+    """E.g. "strides 7 / 15" or "plantarflexion (GAS) 2 of 5 - contract! 2 s"."""
     result: dict[str, Any] = field(default_factory=dict)
     """Quality figures once computed."""
     error: str | None = None
     can_accept: bool = False
     can_redo: bool = False
+    prompt: str = ""
+    """The one word a patient reads from across the room while recording: "WALK", "REST", "CONTRACT!", "relax"."""
+    seconds_left: float | None = None
+    """Countdown of the current timed step (None when the step is not timed)."""
+    can_finish: bool = False
+    """Enough data to compute now (e.g. the minimum strides are in) although recording could go on."""
+
+
+def refusal_text(reply: dict) -> str:
+    """The device's refusal as one sentence with its field errors."""
+    fields = reply.get("fields") or {}
+    detail = "; ".join(f"{k}: {v}" for k, v in fields.items())
+    return f"the device refused: {reply.get('error')}" + (f" ({detail})" if detail else "")
 
 
 class Wizard:
-    """Base: device handle, sample buffer of the current step, accept → push with expected_version."""
+    """Base: device handle, accept → push with expected_version, cancel."""
 
     title = "calibration"
 
@@ -53,7 +66,13 @@ class Wizard:
         self.step = "idle"
         self.error: str | None = None
         self.pushed_version: int | None = None
+        self.last_partial: dict | None = None
+        """The partial config of the last accepted push (what the dashboard records in the profile)."""
         self._last_t: float | None = None
+
+    @property
+    def recording(self) -> bool:
+        return self.step not in ("idle", "review", "failed", "done")
 
     # --- helpers for subclasses ---
     def _prepare(self, activity: str, intent: float = NATURAL_WALK_INTENT) -> None:
@@ -62,10 +81,18 @@ class Wizard:
         if not reply.get("ok"):
             raise RuntimeError(f"the device refused passive mode: {reply.get('error')}")
         self.device.sim(activity=activity, intent=intent)  # a real device refuses: the patient follows the prompt
+        self.pushed_version = None
 
     def _observe_time(self, samples: list[dict]) -> None:
         if samples:
             self._last_t = float(samples[-1]["t"])
+
+    def _device_config(self) -> dict:
+        return (self.device.last_config or {}).get("config") or {}
+
+    def cancel(self) -> None:
+        """Stop recording and forget this run (the patient is tired, the electrode fell off...)."""
+        self.step, self.error = "idle", None
 
     def push(self, partial: dict) -> dict:
         """Send `partial` guarded by the config version the dashboard last saw; record the outcome."""
@@ -73,9 +100,8 @@ class Wizard:
         reply = self.device.set_config(partial, expected_version=version)
         if reply.get("ok"):
             self.pushed_version = int(reply["version"])
+            self.last_partial = partial
             self.step, self.error = "done", None
         else:
-            fields = reply.get("fields") or {}
-            detail = "; ".join(f"{k}: {v}" for k, v in fields.items())
-            self.error = f"the device refused: {reply.get('error')}" + (f" ({detail})" if detail else "")
+            self.error = refusal_text(reply)
         return reply

@@ -8,21 +8,15 @@ import numpy as np
 
 from ..control.calibration_error import CalibrationError
 from ..control.volitional import contraction_peaks, mva, rest_baseline
+from ..profiles.model import MvaSteps
 from .base import StepView, Wizard, WizardDevice
 from .steps import StepRunner, TimedStep
 
 SETTLE_S = 0.5
 """Skip the start of a rest step: the 300 ms envelope still holds the previous activity."""
-MUSCLES = {"GAS": ("mvc_plantarflex", "plantarflex: push the toes down as hard as you can"),
-           "TA": ("mvc_dorsiflex", "dorsiflex: pull the toes up as hard as you can")}
-
-
-@dataclass(frozen=True)
-class MvaSettings:
-    contractions: int = 5
-    contract_s: float = 3.0
-    relax_s: float = 4.0
-    rest_s: float = 10.0
+MUSCLES = {"GAS": ("mvc_plantarflex", "plantarflexion (GAS)", "push the toes down as hard as you can"),
+           "TA": ("mvc_dorsiflex", "dorsiflexion (TA)", "pull the toes up as hard as you can")}
+"""Muscle -> (the virtual patient's activity, the movement's name, the prompt for the patient)."""
 
 
 @dataclass
@@ -37,45 +31,57 @@ class MvaResult:
     def emg_fields(self) -> dict[str, float]:
         return {"rest_gas": self.rest_gas, "rest_ta": self.rest_ta, "mva_gas": self.mva_gas, "mva_ta": self.mva_ta}
 
+    def quality(self) -> dict[str, list[float]]:
+        """What the profile keeps about it (`emg.info.quality`)."""
+        return {"gas_peaks": [float(f"{p:.4g}") for p in self.peaks_gas],
+                "ta_peaks": [float(f"{p:.4g}") for p in self.peaks_ta]}
+
 
 class MvaWizard(Wizard):
     title = "Rest baseline and MVA"
 
-    def __init__(self, device: WizardDevice, settings: MvaSettings = MvaSettings()) -> None:
+    def __init__(self, device: WizardDevice, steps: MvaSteps = MvaSteps()) -> None:
         super().__init__(device)
-        if not 1 <= settings.contractions <= 10:
-            raise ValueError(f"contractions: must be between 1 and 10, got {settings.contractions}")
-        self.settings = settings
+        if steps.contractions < 1:
+            raise ValueError(f"contractions: must be at least 1, got {steps.contractions}")
+        self.steps = steps
         self.result: MvaResult | None = None
         self._runner = StepRunner()
-        self._contractions: dict[str, list[TimedStep]] = {"GAS": [], "TA": []}
+        self._contractions: dict[str, list[TimedStep | None]] = {"GAS": [], "TA": []}
         self._rest: TimedStep | None = None
 
     def start(self) -> None:
         self._prepare("rest")
-        st = self.settings
+        st = self.steps
         self._runner = StepRunner()
         self._runner.queue.append(TimedStep("rest", st.rest_s, "rest", "rest"))
         for muscle in MUSCLES:
             for k in range(st.contractions):
                 self._queue_contraction(muscle, k)
         self._contractions = {"GAS": [None] * st.contractions, "TA": [None] * st.contractions}
+        self._rest = None
         self.result, self.error = None, None
         self._enter(self._runner.advance(None))
 
     redo = start
 
+    def cancel(self) -> None:
+        super().cancel()
+        self._runner = StepRunner()
+        self.result = None
+
     def redo_contraction(self, muscle: str, index: int) -> None:
         """Repeat contraction `index` (0-based) of `muscle`, then review again."""
-        if muscle not in MUSCLES or not 0 <= index < self.settings.contractions:
+        if muscle not in MUSCLES or not 0 <= index < len(self._contractions[muscle]):
             raise ValueError(f"no contraction {muscle} {index + 1}")
         self._queue_contraction(muscle, index)
+        self.error = None
         self._enter(self._runner.advance(None))
 
     def _queue_contraction(self, muscle: str, k: int) -> None:
         activity = MUSCLES[muscle][0]
-        self._runner.queue += [TimedStep("relax", self.settings.relax_s, "rest", f"{muscle} {k + 1}"),
-                               TimedStep("contract", self.settings.contract_s, activity, f"{muscle} {k + 1}")]
+        self._runner.queue += [TimedStep("relax", self.steps.relax_s, "rest", f"{muscle} {k + 1}"),
+                               TimedStep("contract", self.steps.contract_s, activity, f"{muscle} {k + 1}")]
 
     def _enter(self, step: TimedStep | None) -> None:
         if step is None:
@@ -110,55 +116,76 @@ class MvaWizard(Wizard):
                 raise CalibrationError("no rest recording")
             g, a = self._rest.envelopes(SETTLE_S)
             rest_g, rest_a = rest_baseline(g), rest_baseline(a)
-            gas = [s.envelopes()[0] for s in self._contractions["GAS"]]
-            ta = [s.envelopes()[1] for s in self._contractions["TA"]]
+            gas = [s.envelopes()[0] for s in self._contractions["GAS"] if s is not None]
+            ta = [s.envelopes()[1] for s in self._contractions["TA"] if s is not None]
             self.result = MvaResult(rest_g, rest_a, mva(gas, rest_g, "GAS"), mva(ta, rest_a, "TA"),
                                     contraction_peaks(gas, rest_g, "GAS"), contraction_peaks(ta, rest_a, "TA"))
             self.step, self.error = "review", None
         except CalibrationError as exc:
             self.step, self.error = "failed", f"calibration refused: {exc}"
 
-    def traces(self) -> dict[str, list[np.ndarray]]:
-        """Envelope of every contraction of each muscle (for the per-contraction plot)."""
-        return {m: [s.envelopes()[0 if m == "GAS" else 1] if s else np.empty(0) for s in steps]
-                for m, steps in self._contractions.items()}
+    def traces(self) -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
+        """(seconds since its start, envelope) of every contraction of each muscle, the one being recorded
+        included (live), empty arrays for those not recorded yet."""
+        out: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        cur = self._runner.current
+        for m, steps in self._contractions.items():
+            col = 0 if m == "GAS" else 1
+            row = []
+            for k, s in enumerate(steps):
+                if cur is not None and cur.kind == "contract" and cur.label == f"{m} {k + 1}":
+                    s = cur  # being (re)done: show it live
+                row.append(s.trace(col) if s is not None else (np.empty(0), np.empty(0)))
+            out[m] = row
+        return out
+
+    def current_label(self) -> str | None:
+        """`GAS 2` while that contraction (or the relax before it) is running."""
+        cur = self._runner.current
+        return cur.label if cur is not None and cur.kind != "rest" else None
 
     def accept(self) -> dict | None:
         """Push MVA and rest if the device already has slopes; otherwise keep them for the co-contraction step."""
         if self.result is None:
             raise RuntimeError("nothing to accept: the MVA calibration has not succeeded")
-        emg = ((self.device.last_config or {}).get("config") or {}).get("emg")
+        emg = self._device_config().get("emg")
         if emg is None:
             self.step = "done"
             return None
         return self.push({"emg": {**emg, **self.result.emg_fields()}})
 
     def view(self) -> StepView:
-        st = self.settings
+        st = self.steps
         cur = self._runner.current
         total = 1 + 2 * st.contractions
-        left = cur.left(self._last_t) if cur else 0.0
+        left = cur.left(self._last_t) if cur else None
         done = len([s for s in self._runner.finished if s.kind in ("rest", "contract")])
-        text, instruction = "", {
-            "idle": "Seat the patient with the prosthesis unloaded, electrodes on GAS and TA, then press Start.",
+        text, prompt = "", ""
+        instruction = {
+            "idle": f"Seat the patient with the prosthesis unloaded, electrodes on GAS and TA. Start records "
+                    f"{st.rest_s:g} s of rest, then {st.contractions} maximal contractions per muscle.",
             "review": "Check every contraction; redo a weak one. Accept keeps these MVA values.",
             "failed": "The calibration was refused. Fix the cause below, then Redo.",
             "done": "MVA accepted." + (f" Applied (config version {self.pushed_version})."
                                        if self.pushed_version else " Run the co-contraction step to complete it."),
         }.get(self.step, "")
-        if cur is not None:
-            muscle = cur.label.split()[0] if cur.kind != "rest" else ""
+        if cur is not None and left is not None:
             if cur.kind == "rest":
-                instruction = "Rest: relax completely, leg still."
-            elif cur.kind == "relax":
-                instruction = f"Relax. Next: {MUSCLES[muscle][1]}."
+                instruction, prompt = "Rest: relax completely, leg still.", "REST"
+                text = f"rest baseline - {left:.0f} s left"
             else:
-                instruction = f"Contract! {MUSCLES[muscle][1].capitalize()}."
-            text = f"{cur.label} - {cur.kind} {left:.0f} s" if cur.kind != "rest" else f"rest {left:.0f} s left"
+                muscle, k = cur.label.split()
+                _, movement, how = MUSCLES[muscle]
+                if cur.kind == "relax":
+                    instruction, prompt = f"Relax. Next: {movement}, {how}.", "relax"
+                else:
+                    instruction, prompt = f"Contract! {movement.capitalize()}: {how}.", "CONTRACT!"
+                text = f"{movement} {k} of {st.contractions} - {prompt.lower()} {left:.0f} s"
         result = {}
         if self.result:
             r = self.result
             result = {"mva_gas": r.mva_gas, "mva_ta": r.mva_ta, "rest_gas": r.rest_gas, "rest_ta": r.rest_ta,
                       "peaks_gas": r.peaks_gas, "peaks_ta": r.peaks_ta}
-        return StepView(self.title, self.step, instruction, min(1.0, done / total), text, result, self.error,
-                        self.step == "review", self.step in ("review", "failed"))
+        return StepView(self.title, self.step, instruction, min(1.0, done / total) if self.recording else
+                        float(self.step in ("review", "done")), text, result, self.error,
+                        self.step == "review", self.step in ("review", "failed"), prompt=prompt, seconds_left=left)

@@ -1,42 +1,58 @@
-"""Phase (CPC) calibration wizard: walk 10–20 strides in passive, calibrate, review, accept → push."""
+"""Phase (CPC) calibration wizard: walk in passive, count strides at heel strikes, calibrate, review, accept → push.
+
+Heel strikes are counted from the telemetry's heel pressure with the wizard's own threshold (the profile's
+`calibration_steps.phase.heel_threshold`), so a patient whose heel sensor reads low can be calibrated by lowering
+it; the device's hysteresis and minimum stride time are used. If the threshold differs from the device's, the
+push carries it too (`gait.heel_threshold`), so the device then counts the strides the calibration was made on.
+"""
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..control.calibration_error import CalibrationError
 from ..control.cpc import PhaseCalibration, Strides, calibrate_phase
-from ..control.gait import strikes_from_flags
+from ..control.gait import HEEL_HYSTERESIS, MIN_STRIDE_S, HeelStrikeDetector
 from ..control.phase import phase_deg_array
+from ..profiles.model import PhaseSteps
 from .base import StepView, Wizard, WizardDevice
 
-
-@dataclass(frozen=True)
-class PhaseSettings:
-    strides: int = 15
-    """Complete strides to collect (10–20, as in the paper)."""
-    max_seconds: float = 120.0
-    """Give up (with a reason) if the strides do not come within this long."""
-    method: str = "fused"
+NO_STRIDE_S = 12.0
+"""Give up when no heel strike has come for this long: the patient stopped, or the heel sensor misses them."""
+METHOD = "fused"
+"""Estimator method pushed with the calibration (DESIGN: paper | fused)."""
 
 
 class PhaseWizard(Wizard):
     title = "Phase calibration (CPC)"
 
-    def __init__(self, device: WizardDevice, settings: PhaseSettings = PhaseSettings()) -> None:
+    def __init__(self, device: WizardDevice, steps: PhaseSteps = PhaseSteps(), *, no_stride_s: float = NO_STRIDE_S,
+                 method: str = METHOD) -> None:
         super().__init__(device)
-        if not 10 <= settings.strides <= 20:
-            raise ValueError(f"strides: must be between 10 and 20, got {settings.strides}")
-        self.settings = settings
+        if not 0 < steps.strides_min <= steps.strides_max:
+            raise ValueError(f"strides_min ({steps.strides_min}) must be at least 1 and at most strides_max "
+                             f"({steps.strides_max})")
+        self.steps = steps
+        self.no_stride_s = no_stride_s
+        self.method = method
         self.calibration: PhaseCalibration | None = None
-        self._rows: list[tuple[float, float, float, int]] = []
+        self._rows: list[tuple[float, float, float, float]] = []
+        """(t, theta, thetadot, heel pressure) of the walk."""
+        self._strikes: list[int] = []
+        self._detector = HeelStrikeDetector()
         self._t0: float | None = None
+        self._last_strike_t: float | None = None
+        self._peak_pressure = 0.0
 
     def start(self) -> None:
         self._prepare("walk")
-        self._rows, self._t0, self.calibration, self.error = [], None, None, None
+        gait = self._device_config().get("gait") or {}
+        hysteresis = min(float(gait.get("heel_hysteresis", HEEL_HYSTERESIS)), self.steps.heel_threshold / 2)
+        self._detector = HeelStrikeDetector(self.steps.heel_threshold, hysteresis,
+                                            float(gait.get("min_stride_s", MIN_STRIDE_S)))
+        self._rows, self._strikes, self.calibration, self.error = [], [], None, None
+        self._t0 = self._last_strike_t = None
+        self._peak_pressure = 0.0
         self.step = "walking"
 
     redo = start
@@ -46,41 +62,64 @@ class PhaseWizard(Wizard):
         if self.step != "walking":
             return
         for s in samples:
-            if s.get("tibia_angle_deg") is None or s.get("tibia_velocity_dps") is None:
+            t, theta, vel, heel = (s.get(k) for k in ("t", "tibia_angle_deg", "tibia_velocity_dps", "heel_pressure"))
+            if theta is None or vel is None or heel is None:
                 continue
-            self._rows.append((float(s["t"]), float(s["tibia_angle_deg"]), float(s["tibia_velocity_dps"]),
-                               int(s.get("heel_strike") or 0)))
+            t, heel = float(t), float(heel)
             if self._t0 is None:
-                self._t0 = float(s["t"])
+                self._t0 = t
+            if self._detector.update(t, heel):
+                self._strikes.append(len(self._rows))
+                self._last_strike_t = t
+            self._peak_pressure = max(self._peak_pressure, heel)
+            self._rows.append((t, float(theta), float(vel), heel))
 
     def strides_counted(self) -> int:
-        return max(0, sum(r[3] for r in self._rows) - 1)
+        return max(0, len(self._strikes) - 1)
+
+    def seconds_walked(self) -> float:
+        return 0.0 if self._t0 is None or self._last_t is None else self._last_t - self._t0
 
     def poll(self) -> None:
         if self.step != "walking":
             return
-        if self.strides_counted() >= self.settings.strides:
+        if self.strides_counted() >= self.steps.strides_max:
             self._compute()
-        elif self._t0 is not None and self._last_t is not None \
-                and self._last_t - self._t0 > self.settings.max_seconds:
+            return
+        since = self._last_strike_t if self._last_strike_t is not None else self._t0
+        if since is not None and self._last_t is not None and self._last_t - since > self.no_stride_s:
             self.step = "failed"
-            self.error = (f"only {self.strides_counted()} strides in {self.settings.max_seconds:.0f} s; check the "
-                          "heel sensor and its threshold, then redo")
+            self.error = (f"only {self.strides_counted()} strides in {self.seconds_walked():.0f} s: no heel strike "
+                          f"for {self.no_stride_s:.0f} s (heel pressure peaked at {self._peak_pressure:.2f}, "
+                          f"threshold {self.steps.heel_threshold:g}); check the heel sensor or lower the heel "
+                          "threshold, then redo")
+
+    def finish(self) -> None:
+        """Calibrate now on the strides so far (at least strides_min), without waiting for strides_max."""
+        if self.step == "walking" and self.strides_counted() >= self.steps.strides_min:
+            self._compute()
 
     def _compute(self) -> None:
-        t, theta, vel, hs = (np.array(c) for c in zip(*self._rows))
-        strikes = strikes_from_flags(hs)
+        t, theta, vel, _ = (np.array(c) for c in zip(*self._rows))
+        strides = Strides.from_recording(t, theta, vel, np.array(self._strikes), self.steps.strides_max)
         try:
-            self.calibration = calibrate_phase(Strides.from_recording(t, theta, vel, strikes,
-                                                                      self.settings.strides))
+            self.calibration = calibrate_phase(strides)
             self.step, self.error = "review", None
         except CalibrationError as exc:
             self.step, self.error = "failed", f"calibration refused: {exc}"
 
-    def accept(self) -> dict:
+    def partial_config(self) -> dict:
+        """What accept pushes: the phase section, and the heel threshold if the device uses another one."""
         if self.calibration is None:
             raise RuntimeError("nothing to accept: the calibration has not succeeded")
-        return self.push({"phase": self.calibration.to_phase_config(self.settings.method).to_dict()})
+        partial: dict = {"phase": self.calibration.to_phase_config(self.method).to_dict()}
+        gait = self._device_config().get("gait") or {}
+        if gait.get("heel_threshold", self.steps.heel_threshold) != self.steps.heel_threshold:
+            partial["gait"] = {"heel_threshold": self.steps.heel_threshold}
+        return partial
+
+    def accept(self) -> dict:
+        return self.push(self.partial_config())
 
     def portraits(self) -> dict[str, np.ndarray]:
         """Raw (theta, thetadot) and scaled (Theta, Thetadot) portraits of the walk, and the map, for plotting."""
@@ -98,15 +137,26 @@ class PhaseWizard(Wizard):
         return out
 
     def view(self) -> StepView:
-        n, target = self.strides_counted(), self.settings.strides
-        q = self.calibration.quality.to_dict() if self.calibration and self.calibration.quality else {}
+        n, st = self.strides_counted(), self.steps
+        c = self.calibration
+        result: dict = {}
+        if c is not None:
+            result = {**(c.quality.to_dict() if c.quality else {}), "x0_deg": c.cpc.x0_deg, "y0_dps": c.cpc.y0_dps,
+                      "k_s": c.cpc.k_s, "stride_s": c.stride_s}
         instruction = {
-            "idle": "Put the patient on the treadmill at a steady, comfortable speed, then press Start.",
-            "walking": "Walk steadily. The prosthesis is in passive mode; strides are counted at each heel strike.",
-            "review": "Check the portrait and the errors. Accept pushes the calibration to the device.",
+            "idle": f"Treadmill at a steady, comfortable speed. Start puts the prosthesis in passive mode; walk "
+                    f"{st.strides_min}-{st.strides_max} strides.",
+            "walking": "Walk steadily. The prosthesis is in passive mode; a stride is counted at each heel strike.",
+            "review": "Check the portraits, the map and the errors. Accept pushes the calibration to the device.",
             "failed": "The calibration was refused. Fix the cause below, then Redo.",
             "done": f"Phase calibration applied (config version {self.pushed_version}).",
         }[self.step]
-        return StepView(self.title, self.step, instruction, min(1.0, n / target) if self.step == "walking" else
-                        float(self.step in ("review", "done")), f"strides {min(n, target)} / {target}", q,
-                        self.error, self.step == "review", self.step in ("review", "failed"))
+        walking = self.step == "walking"
+        progress = min(1.0, n / st.strides_max) if walking else float(self.step in ("review", "done"))
+        text = f"strides {min(n, st.strides_max)} / {st.strides_max}"
+        if walking:
+            text += (f" · {self.seconds_walked():.0f} s walked"
+                     + ("" if n >= st.strides_min else f" · calibrate from {st.strides_min}"))
+        return StepView(self.title, self.step, instruction, progress, text, result, self.error,
+                        self.step == "review", self.step in ("review", "failed"),
+                        prompt="WALK" if walking else "", can_finish=walking and n >= st.strides_min)

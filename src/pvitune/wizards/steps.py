@@ -33,6 +33,13 @@ class TimedStep:
         keep = t >= t[0] + settle_s
         return g[keep], a[keep]
 
+    def trace(self, column: int) -> tuple[np.ndarray, np.ndarray]:
+        """(seconds since the step started, envelope) of GAS (column 0) or TA (column 1), for plotting."""
+        if not self.samples:
+            return np.empty(0), np.empty(0)
+        data = np.array(self.samples)
+        return data[:, 0] - data[0, 0], data[:, 1 + column]
+
 
 class StepRunner:
     """Runs queued steps one after another, timing each from its first sample."""
