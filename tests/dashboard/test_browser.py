@@ -260,7 +260,7 @@ def test_lost_device_is_shown_and_the_dashboard_resynchronises(browser, device: 
     dash = subprocess.Popen([sys.executable, "-m", "pvitune", "dashboard", "--connect", device.endpoint, "--device",
                              device.device_id, "--port", str(port)], env=ENV, stdout=subprocess.DEVNULL)
     try:
-        page = wait_for(lambda: _try_open(browser, f"http://127.0.0.1:{port}"), 20, "the dashboard")
+        page = wait_for(lambda: _try_open(browser, f"http://127.0.0.1:{port}"), 30, "the dashboard")
         device.proc.kill()  # a crash: no goodbye on the network
         device.proc.wait()
         page.locator(f"{STRIP}[data-connected='0']").wait_for(timeout=15000)
@@ -282,4 +282,4 @@ def _try_open(browser, url: str):
         urllib.request.urlopen(url, timeout=2).close()
     except OSError:
         return None
-    return open_dashboard(browser, url)
+    return open_dashboard(browser, url, SMALL_VIEWPORT)

@@ -152,3 +152,16 @@ def test_display_range_is_round_and_widens_to_show_every_knot():
     assert lo <= 0.0 and hi > 0.4
     step = (hi - lo) / 4
     assert step in (0.1, 0.2, 0.25, 0.5)
+
+
+def test_an_edit_started_after_undoing_everything_targets_the_current_version(config):
+    d = CurveDraft(config, 1)
+    d.set_knot("stiffness", 1, value=0.07)
+    other = copy.deepcopy(config)
+    other["passive"]["damping"] = 0.07
+    d.device_changed(other, 2)
+    assert d.stale
+    d.undo()
+    assert not d.dirty and not d.stale
+    d.set_knot("damping", 1, value=0.002)
+    assert not d.stale and d.base_version == 2

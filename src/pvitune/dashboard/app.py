@@ -1,9 +1,10 @@
 """The dashboard application: the hardened server, the layout, the panels and the refresh loop.
 
 One refresh thread does all drawing: it polls the device session (telemetry drained, strides cut, connection
-tracked) and lets every panel update inside one `server.atomic()` block, about REFRESH_HZ times a second while a
-browser is connected. GUI callbacks (viser's thread pool) only change server-side state (draft, selection) or send
-commands; the next refresh draws the result, so every tab shows the same thing.
+tracked), lets panels observe every frame, and while a browser is connected lets them draw — the GUI in one
+`server.atomic()` batch REFRESH_HZ times a second, the 3D scene in its own batch every SCENE_EVERY-th time. GUI
+callbacks (viser's thread pool) only change server-side state (draft, selection) or send commands; the next refresh
+draws the result, so every tab shows the same thing.
 """
 
 from __future__ import annotations
@@ -13,12 +14,11 @@ import io
 import logging
 import threading
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
 
 import viser
 
-from .device_session import DeviceSession
+from .device_session import DeviceSession, Frame
 from .layout import Layout, Panel, PanelContext, PanelFactory
 from .panels.curve_editor import CurveEditor
 from .panels.emg_bars import EmgBars
@@ -45,16 +45,6 @@ DEFAULT_PANELS: tuple[PanelFactory, ...] = (
 """Built in this order (order within a container is order of creation)."""
 
 
-@dataclass
-class RefreshStats:
-    """What the refresh loop did (read by the benchmark)."""
-
-    frames: int = 0
-    """Refreshes drawn (only while a browser is connected)."""
-    busy_s: float = 0.0
-    """Time spent polling and drawing."""
-
-
 class DashboardApp:
     """A running dashboard; `extra_panels` are built after the default ones (e.g. calibration wizards)."""
 
@@ -72,7 +62,8 @@ class DashboardApp:
         self._gui_refreshers = [p.refresh for p in self.panels if hasattr(p, "refresh")]
         self._scene_refreshers = [p.refresh_scene for p in self.panels if hasattr(p, "refresh_scene")]
         self._observers = [p.observe for p in self.panels if hasattr(p, "observe")]
-        self.stats = RefreshStats()
+        self.frames = 0
+        """Refreshes drawn (only while a browser is connected)."""
         self._failed: set[str] = set()
         self._period = 1.0 / refresh_hz
         self._stop = threading.Event()
@@ -87,38 +78,33 @@ class DashboardApp:
 
     def refresh_once(self) -> None:
         frame = self.session.poll()
-        for observe in self._observers:
-            try:
-                observe(frame)
-            except Exception:
-                log.exception("panel %s failed to observe a frame", type(observe.__self__).__name__)
+        self._call(self._observers, frame)
         if not self.server.get_clients():
             return  # nobody watching: keep draining, skip drawing (a new tab gets the next frame)
-        self._draw(self._gui_refreshers, frame)
-        if self.stats.frames % SCENE_EVERY == 0:
-            self._draw(self._scene_refreshers, frame)
-        self.stats.frames += 1
-
-    def _draw(self, refreshers: list, frame) -> None:
         with self.server.atomic():
-            for refresh in refreshers:
-                try:
-                    refresh(frame)
-                except Exception:  # one broken panel must not blank the others (logged once per kind of panel)
-                    name = type(refresh.__self__).__name__
-                    if name not in self._failed:
-                        self._failed.add(name)
-                        log.exception("panel %s failed to refresh (further failures not logged)", name)
+            self._call(self._gui_refreshers, frame)
+        if self.frames % SCENE_EVERY == 0:
+            with self.server.atomic():
+                self._call(self._scene_refreshers, frame)
+        self.frames += 1
+
+    def _call(self, methods: list[Callable[[Frame], None]], frame: Frame) -> None:
+        for method in methods:
+            try:
+                method(frame)
+            except Exception:  # one broken panel must not blank the others (logged once per panel and method)
+                key = f"{type(method.__self__).__name__}.{method.__name__}"
+                if key not in self._failed:
+                    self._failed.add(key)
+                    log.exception("%s failed (further failures not logged)", key)
 
     def _run(self) -> None:
         next_t = time.perf_counter()
         while not self._stop.is_set():
-            t0 = time.perf_counter()
             try:
                 self.refresh_once()
             except Exception:
                 log.exception("refresh failed")
-            self.stats.busy_s += time.perf_counter() - t0
             next_t += self._period
             delay = next_t - time.perf_counter()
             if delay < 0:  # behind: skip missed frames rather than bursting

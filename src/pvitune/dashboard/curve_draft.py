@@ -125,8 +125,8 @@ class CurveDraft:
 
     @property
     def stale(self) -> bool:
-        """The device's config changed since this edit started: a push would be refused."""
-        return self.base_version != self.device_version
+        """There are edits and the device's config changed since they started: a push would be refused."""
+        return self.base_version != self.device_version and self.dirty
 
     def changed_curves(self) -> tuple[str, ...]:
         dev = self.device_curves()
@@ -163,6 +163,8 @@ class CurveDraft:
 
     # ---- editing (each call is one undo step unless inside a drag) ----
     def _commit(self, curves: Curves, typing: tuple[str, int, str] | None = None) -> None:
+        if not self.dirty:  # a new edit starts from what the device runs now
+            self.base_version = self.device_version
         self.revision += 1
         self.edits += 1
         now = time.monotonic()
