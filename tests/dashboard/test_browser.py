@@ -222,6 +222,7 @@ def test_virtual_patient_controls_reach_the_device(page, client: DeviceClient):
     page.get_by_role("tab", name="Patient").click()
     page.get_by_label("Activity").click()
     page.get_by_role("option", name="Stand quietly").click()
+    wait_for(lambda: page.get_by_label("Activity").input_value() == "Stand quietly", WAIT_S, "the choice shown")
     try:
         wait_for(lambda: (client.status().get("sim") or {}).get("activity") == "stand", WAIT_S, "the patient to stand")
     finally:

@@ -20,7 +20,7 @@ ACTIVITIES = {
     "Max. dorsiflexion (MVC)": "mvc_dorsiflex", "Stand on tip-toes": "tiptoe", "Tap the foot": "tap",
 }
 """The activities DESIGN.md names for the `sim` command, as a clinician would say them."""
-USER_EDIT_HOLD_S = 1.5
+USER_EDIT_HOLD_S = 3.0
 """After a user change, the device's reported state does not overwrite the controls for this long."""
 
 

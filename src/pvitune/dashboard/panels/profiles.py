@@ -1,0 +1,202 @@
+"""The Profiles tab: the active patient (calibrations, whether the device runs their config, unsaved changes, the
+last pushes), save, apply to the device in one push, and open / create / duplicate profiles of the directory.
+
+A save another dashboard got in first is refused, never overwritten: the box turns red and offers "Reload and
+reapply" (their file, with this dashboard's pending changes replayed on top) or "Drop my changes".
+Logic lives in `ProfileKeeper`; this module only draws and forwards clicks.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import viser
+
+from ...profiles import Profile
+from ..device_session import Frame
+from ..layout import PanelContext
+from ..profile_keeper import Outcome, ProfileKeeper, stamp
+from ..style import DANGER, MUTED, OK, WARNING, badge, box, esc
+from .calibrate import shared_runner
+
+HISTORY_SHOWN = 6
+NO_PROFILES = "(no profiles in this folder yet)"
+
+
+class ProfilesPanel:
+    def __init__(self, ctx: PanelContext, keeper: ProfileKeeper) -> None:
+        self.keeper = keeper
+        self.session = ctx.session
+        self.runner = shared_runner(ctx, keeper)
+        gui = ctx.server.gui
+        with ctx.layout.add_tab("Profiles", viser.Icon.ID):
+            self._active = gui.add_html("")
+            self._conflict_actions = gui.add_button_group("After a conflict", ("Reload and reapply",
+                                                                                "Drop my changes"), visible=False)
+            self._save = gui.add_button("Save profile", color="blue", icon=viser.Icon.DEVICE_FLOPPY)
+            self._apply = gui.add_button("Apply profile to device (one push)", color="green", icon=viser.Icon.SEND)
+            self._outcome = gui.add_html("")
+            self._history = gui.add_html("")
+            with gui.add_folder("Open a profile", expand_by_default=True):
+                self._pick = gui.add_dropdown("Profile", (NO_PROFILES,))
+                self._open = gui.add_button_group("Open", ("Load", "Refresh list"))
+            with gui.add_folder("New patient", expand_by_default=False):
+                self._new_id = gui.add_text("User id", "", hint="a-z, 0-9 and '-': also the file name")
+                self._new_name = gui.add_text("Display name", "")
+                self._new_mass = gui.add_number("Body mass (kg)", 75.0, min=20.0, max=250.0, step=0.5)
+                self._create = gui.add_button("Create profile", icon=viser.Icon.USER_PLUS)
+            with gui.add_folder("Duplicate the active profile", expand_by_default=False):
+                self._dup_id = gui.add_text("New user id", "")
+                self._duplicate = gui.add_button("Duplicate", icon=viser.Icon.COPY)
+        self._save.on_click(lambda _e: self._do(self.keeper.save))
+        self._apply.on_click(lambda _e: self._do(lambda: self.keeper.apply_to_device(self.session.client)))
+        self._conflict_actions.on_click(lambda e: self._do(
+            self.keeper.reload_and_reapply if e.target.value == "Reload and reapply" else self.keeper.discard_changes))
+        self._open.on_click(self._on_open)
+        self._create.on_click(lambda _e: self._do(lambda: self.keeper.create(
+            self._new_id.value, self._new_name.value, float(self._new_mass.value))))
+        self._duplicate.on_click(lambda _e: self._do(lambda: self.keeper.duplicate(self._dup_id.value)))
+        self._busy = threading.Lock()
+        self._labels: dict[str, str] = {}
+        self._confirm_load: str | None = None
+        self._drawn: tuple | None = None
+        self._list_profiles()
+
+    # ------------------------------------------------------------------ actions
+    def _do(self, action) -> Outcome | None:
+        if not self._busy.acquire(blocking=False):
+            return None
+        try:
+            outcome = action()
+            self._show(outcome)
+            self._list_profiles()
+            return outcome
+        finally:
+            self._busy.release()
+
+    def _show(self, outcome: Outcome) -> None:
+        colour, mark, bg, border = (OK, "✔", "#ebfbee", "#b2f2bb") if outcome.ok else \
+            (DANGER, "✘", "#fff5f5", "#ffc9c9")
+        fields = "".join(f"<li><code>{esc(k)}</code>: {esc(v)}</li>" for k, v in outcome.fields.items())
+        self._outcome.content = box(
+            f"<span style='color:{colour}'><b>{mark}</b></span> {esc(outcome.message)} "
+            f"<span style='color:{MUTED}'>({stamp()})</span>"
+            + (f"<ul style='margin:0;padding-left:18px;color:{DANGER}'>{fields}</ul>" if fields else ""),
+            bg, border, "profile-outcome")
+
+    def _on_open(self, event: viser.GuiEvent) -> None:
+        if event.target.value == "Refresh list":
+            self._list_profiles()
+            return
+        user_id = self._labels.get(self._pick.value)
+        if user_id is None:
+            return
+        if self.keeper.pending and self._confirm_load != user_id:
+            self._confirm_load = user_id
+            self._show(Outcome(False, f"{len(self.keeper.pending)} unsaved change(s) of "
+                                      f"{self.keeper.active.user.id!r} would be lost: Save first, or press Load "
+                                      "again to drop them."))
+            return
+        self._confirm_load = None
+        self._do(lambda: self.keeper.load(user_id))
+
+    def _list_profiles(self) -> None:
+        listing = self.keeper.listing()
+        labels: dict[str, str] = {}
+        for item in listing:
+            if item.problem:
+                label = f"{item.id} ⚠ cannot load: {item.problem}"
+            else:
+                cal = ", ".join(n for n, has in (("phase", item.has_phase), ("EMG", item.has_emg)) if has)
+                label = f"{item.id} · {item.display_name}, {item.body_mass_kg:g} kg" + (f" · {cal}" if cal else "")
+            labels[label] = item.id
+        self._labels = labels
+        options = tuple(labels) or (NO_PROFILES,)
+        if tuple(self._pick.options) != options:
+            self._pick.options = options
+        active = self.keeper.active
+        current = next((k for k, v in labels.items() if active and v == active.user.id), None)
+        if current is not None:
+            self._pick.value = current
+
+    # ------------------------------------------------------------------ drawing
+    def refresh(self, frame: Frame) -> None:
+        key = (self.keeper.revision, frame.config_version, frame.connected, self._busy.locked())
+        if key == self._drawn:
+            return
+        self._drawn = key
+        profile = self.keeper.active
+        self._active.content = _active_html(profile, self.keeper, frame)
+        self._history.content = _history_html(profile)
+        self._conflict_actions.visible = self.keeper.conflict is not None
+        self._save.disabled = profile is None or not self.keeper.pending
+        self._save.label = (f"Save profile ({len(self.keeper.pending)} unsaved change"
+                            f"{'s' if len(self.keeper.pending) != 1 else ''})" if self.keeper.pending
+                            else "Save profile (nothing unsaved)")
+        self._apply.disabled = profile is None or not frame.connected or self.runner.recording is not None
+        self._duplicate.disabled = profile is None
+
+
+def _calibration_line(profile: Profile) -> str:
+    cfg = profile.config
+    parts = []
+    if cfg.phase is not None:
+        q = cfg.phase.info.get("quality") or {}
+        cv = q.get("cv_mean_error_pct")
+        parts.append(badge("phase ✓", OK, title="phase calibration")
+                     + f" {esc(cfg.phase.info.get('date', ''))}" + (f", CV error {cv:.2f} %" if cv is not None else ""))
+    else:
+        parts.append(badge("no phase calibration", WARNING, solid=False))
+    if cfg.emg is not None:
+        parts.append(badge("EMG ✓", OK) + f" {esc(profile.emg_info.get('date', ''))}, MVA GAS {cfg.emg.mva_gas:.3g}, "
+                     f"TA {cfg.emg.mva_ta:.3g}; m0 {cfg.emg.m0:.3g}")
+    else:
+        parts.append(badge("no EMG calibration", WARNING, solid=False))
+    return "<br>".join(parts)
+
+
+def _active_html(profile: Profile | None, keeper: ProfileKeeper, frame: Frame) -> str:
+    where = esc(keeper.store.directory)
+    if profile is None:
+        return box(f"<b>No active profile.</b> Open one below or create a new patient; calibrations and pushes are "
+                   f"then kept in it.<br><span style='color:{MUTED}'>Folder: {where}</span>", "#fff9db", "#ffe066",
+                   "profile-active")
+    lines = [f"<b style='font-size:1.1em'>{esc(profile.user.display_name)}</b> ({esc(profile.user.id)}) · "
+             f"{profile.body_mass_kg:g} kg · revision {profile.revision}",
+             _calibration_line(profile)]
+    diff = keeper.device_differences(frame.config)
+    if not frame.connected or diff is None:
+        lines.append(f"<span style='color:{MUTED}'>Device: not connected.</span>")
+    elif not diff:
+        lines.append(f"<span style='color:{OK}' data-testid='profile-device-match'><b>✔ The device (v"
+                     f"{frame.config_version}) runs this profile's config.</b></span>")
+    else:
+        shown = ", ".join(diff[:5]) + (f" and {len(diff) - 5} more" if len(diff) > 5 else "")
+        lines.append(f"<span style='color:{WARNING}'><b>The device (v{frame.config_version}) differs</b> in "
+                     f"{esc(shown)}. Apply to push this profile.</span>")
+    if keeper.pending:
+        lines.append(f"<span style='color:{WARNING}'><b>Unsaved:</b> {esc('; '.join(keeper.pending))}</span>")
+    if keeper.conflict:
+        lines.append(f"<div data-testid='profile-conflict' style='color:{DANGER}'><b>✘ Save refused: someone else "
+                     f"saved this profile since it was loaded.</b> {esc(keeper.conflict)}. Nothing was overwritten. "
+                     "Reload and reapply puts your unsaved changes on top of theirs.</div>")
+    lines.append(f"<span style='color:{MUTED}'>File: {where}/{esc(profile.user.id)}.yaml</span>")
+    border = "#ffc9c9" if keeper.conflict else "#ffe066" if keeper.pending else "#b2f2bb"
+    return box("<br>".join(lines), "#ffffff", border, "profile-active")
+
+
+def _history_html(profile: Profile | None) -> str:
+    if profile is None or not profile.history:
+        return ""
+    rows = []
+    for h in reversed(profile.history[-HISTORY_SHOWN:]):
+        version = f"v{h.config_version}" if h.config_version is not None else ""
+        changed = ", ".join(h.changed[:4]) + (" …" if len(h.changed) > 4 else "")
+        rows.append(f"<tr><td style='white-space:nowrap;color:{MUTED};vertical-align:top'>{esc(h.at.replace('T', ' '))}"
+                    f"</td><td style='vertical-align:top'>{badge(h.event, OK if h.event == 'push' else MUTED)} "
+                    f"<b>{esc(version)}</b> {esc(h.note)}<br><span style='color:{MUTED}'>{esc(changed)}</span></td>"
+                    "</tr>")
+    more = len(profile.history) - HISTORY_SHOWN
+    tail = f"<div style='color:{MUTED}'>… {more} earlier entries in the file</div>" if more > 0 else ""
+    return box(f"<b>History</b> (newest first)<table style='border-collapse:collapse;font-size:0.95em'>"
+               f"{''.join(rows)}</table>{tail}", "#f8f9fa", "#dee2e6", "profile-history")
