@@ -12,7 +12,7 @@ import numpy as np
 
 from ..control.calibration_error import CalibrationError
 from ..control.cpc import PhaseCalibration, Strides, calibrate_phase
-from ..control.gait import HEEL_HYSTERESIS, MIN_STRIDE_S, HeelStrikeDetector
+from ..control.gait import HEEL_HYSTERESIS, MIN_STRIDE_S, HeelStrikeDetector, ground_truth_pct
 from ..control.phase import phase_deg_array
 from ..profiles.model import PhaseSteps
 from .base import StepView, Wizard, WizardDevice
@@ -122,11 +122,14 @@ class PhaseWizard(Wizard):
         return self.push(self.partial_config())
 
     def portraits(self) -> dict[str, np.ndarray]:
-        """Raw (theta, thetadot) and scaled (Theta, Thetadot) portraits of the walk, and the map, for plotting."""
+        """Raw (theta, thetadot) and scaled (Theta, Thetadot) portraits of the walk, each sample's phase phi and
+        heel-strike gait % (`truth_pct`, NaN outside complete strides), and the map, for plotting."""
         if not self._rows:
             return {}
-        _, theta, vel, _ = (np.array(c) for c in zip(*self._rows))
-        out = {"theta": theta, "thetadot": vel}
+        t, theta, vel, _ = (np.array(c) for c in zip(*self._rows))
+        out = {"theta": theta, "thetadot": vel, "truth_pct": np.full(t.size, np.nan)}
+        if len(self._strikes) >= 2:
+            out["truth_pct"] = ground_truth_pct(t, np.array(self._strikes))[0]
         if self.calibration is not None:
             cpc = self.calibration.cpc
             out["Theta"] = theta - cpc.x0_deg

@@ -1,0 +1,176 @@
+"""Real processes on loopback for the calibration tests: a sim device (its own process, over Zenoh), a dashboard
+app in this process with the Calibrate and Profiles panels, the demo, and Debian's headless Chromium.
+
+The helpers copied from tests/dashboard/conftest.py (wait_for, stop_process, the demo and browser fixtures) are the
+minimum these tests need; that folder's conftest is not imported, so the two suites stay independent.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from pvitune.dashboard.app import DashboardApp
+from pvitune.dashboard.calibration_runner import CalibrationRunner
+from pvitune.dashboard.device_session import DeviceSession
+from pvitune.dashboard.panels.calibrate import CalibratePanel, calibration_panels
+from pvitune.dashboard.profile_keeper import ProfileKeeper
+from pvitune.dashboard.server import free_port
+from pvitune.device.launch import DeviceProcess, spawn_device
+from pvitune.link import DeviceClient
+
+REPO = Path(__file__).resolve().parents[2]
+EXAMPLE_PROFILE = REPO / "profiles" / "example.yaml"
+ARTIFACTS = REPO / "tests" / "artifacts"
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def wait_for(predicate: Callable[[], object], timeout: float, what: str, interval: float = 0.05) -> object:
+    """Poll `predicate` until it returns something truthy; fail naming `what` after `timeout` seconds."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(interval)
+
+
+def stop_process(proc: subprocess.Popen, timeout: float = 5.0) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def artifact(name: str) -> Path:
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    return ARTIFACTS / name
+
+
+@pytest.fixture(scope="module")
+def sim_device() -> Iterator[DeviceProcess]:
+    """`pvitune device --backend sim` with the default (uncalibrated) patient: a new patient's first visit."""
+    proc = spawn_device("cal-test", args=["--backend", "sim", "--log-level", "WARNING"])
+    yield proc
+    proc.stop()
+
+
+@dataclass
+class Dashboard:
+    """A dashboard app (real server, refresh thread, panels) in this process, on the test's device."""
+
+    app: DashboardApp
+    keeper: ProfileKeeper
+    runner: CalibrationRunner
+    client: DeviceClient
+    endpoint: str
+
+
+def open_dashboard(endpoint: str, device_id: str, profiles: Path, active: str | None = None) -> Dashboard:
+    keeper = ProfileKeeper(profiles, active)
+    client = DeviceClient([endpoint], device_id, wait=15.0)
+    assert client.connected, "the sim device did not come up"
+    app = DashboardApp(DeviceSession(client), "127.0.0.1", 0, extra_panels=calibration_panels(keeper))
+    panel = next(p for p in app.panels if isinstance(p, CalibratePanel))
+    return Dashboard(app, keeper, panel.runner, client, endpoint)
+
+
+@pytest.fixture(scope="module")
+def profiles_dir(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("profiles")
+
+
+@pytest.fixture(scope="module")
+def dashboard(sim_device: DeviceProcess, profiles_dir: Path) -> Iterator[Dashboard]:
+    d = open_dashboard(sim_device.endpoint, sim_device.device_id, profiles_dir)
+    yield d
+    d.app.close()
+
+
+@pytest.fixture(scope="session")
+def calibrated_profile(tmp_path_factory) -> Path:
+    """A private copy of the example profile (a colleague regenerating it mid-run cannot pull it away)."""
+    import yaml
+
+    def readable():
+        try:
+            text = EXAMPLE_PROFILE.read_text(encoding="utf-8")
+            return text if isinstance(yaml.safe_load(text), dict) else None
+        except (OSError, yaml.YAMLError):
+            return None
+
+    text = wait_for(readable, 10, f"a readable {EXAMPLE_PROFILE}", interval=0.2)
+    folder = tmp_path_factory.mktemp("demo-profiles")
+    path = folder / "example.yaml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@dataclass
+class Demo:
+    url: str
+    endpoint: str
+    device_id: str
+    proc: subprocess.Popen
+
+
+@pytest.fixture(scope="session")
+def demo(calibrated_profile: Path) -> Iterator[Demo]:
+    """`pvitune demo --no-browser` on a free port, its profiles folder the private copy's."""
+    proc = subprocess.Popen([sys.executable, "-m", "pvitune", "demo", "--no-browser", "--port", str(free_port()),
+                             "--profile", str(calibrated_profile), "--profiles", str(calibrated_profile.parent)],
+                            env=ENV, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    assert proc.stdout is not None
+    lines: list[str] = []
+    deadline = time.monotonic() + 40
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if "Ctrl-C" in line:
+            break
+    text = "".join(lines)
+    url = re.search(r"dashboard at (http://\S+)", text)
+    where = re.search(r"on (tcp/\S+), device id '([a-z0-9-]+)'", text)
+    if not (url and where):
+        stop_process(proc)
+        raise AssertionError(f"pvitune demo did not start:\n{text}")
+    yield Demo(url.group(1), where.group(1), where.group(2), proc)
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(15)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise AssertionError("pvitune demo did not stop on SIGINT within 15 s")
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """Debian's Chromium driven by Playwright (never a downloaded browser)."""
+    if not Path(CHROMIUM).exists():
+        pytest.skip(f"{CHROMIUM} is not installed (apt-get install chromium)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS)
+        yield b
+        b.close()
