@@ -7,6 +7,7 @@ import logging
 import signal
 import sys
 import threading
+from pathlib import Path
 
 from ..cli import CommandError
 
@@ -26,6 +27,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="address to serve the dashboard on (default 127.0.0.1: this computer only)")
     p.add_argument("--port", type=int, default=8080, help="HTTP port (default 8080; the next free one if busy)")
     p.add_argument("--log-level", default="WARNING", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    p.add_argument("--profiles", type=Path, default=Path("profiles"), metavar="DIR",
+                   help="folder of patient profiles (default: profiles/ in the current directory)")
+    p.add_argument("--profile", metavar="ID", help="open this patient's profile (DIR/ID.yaml) at start")
     p.set_defaults(run=run)
 
 
@@ -47,6 +51,18 @@ def _device_id(args: argparse.Namespace, connect: list[str]) -> str:
         return DEFAULT_DEVICE_ID
 
 
+def _profile_keeper(args: argparse.Namespace):
+    """The profile folder (and the profile opened at start) for the Calibrate and Profiles tabs."""
+    from ..dashboard.profile_keeper import ProfileKeeper
+
+    if args.profiles.exists() and not args.profiles.is_dir():
+        raise CommandError(f"--profiles: {args.profiles} is not a folder")
+    try:
+        return ProfileKeeper(args.profiles, args.profile)
+    except ValueError as exc:
+        raise CommandError(f"--profile: {exc}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     logging.basicConfig(stream=sys.stderr, level=args.log_level,
                         format="%(asctime)s pvitune dashboard %(levelname)s: %(message)s")
@@ -56,8 +72,10 @@ def run(args: argparse.Namespace) -> int:
 
     from ..dashboard.app import DashboardApp
     from ..dashboard.device_session import DeviceSession
+    from ..dashboard.panels.calibrate import calibration_panels
     from ..link import DEFAULT_ENDPOINT, DeviceClient
 
+    keeper = _profile_keeper(args)
     connect = args.connect or [DEFAULT_ENDPOINT]
     try:
         device_id = _device_id(args, connect)
@@ -65,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     except zenoh.ZError as exc:
         raise CommandError(f"cannot open the Zenoh session ({', '.join(connect)}): {exc}") from None
     try:
-        app = DashboardApp(DeviceSession(client), args.host, args.port)
+        app = DashboardApp(DeviceSession(client), args.host, args.port, extra_panels=calibration_panels(keeper))
     except OSError as exc:
         client.close()
         raise CommandError(f"cannot serve on {args.host}:{args.port}: {exc}") from None

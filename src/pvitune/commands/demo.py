@@ -34,6 +34,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="patient profile for the device (default: the example profile, fully calibrated)")
     p.add_argument("--new-patient", action="store_true",
                    help="start uncalibrated (passive only until the calibrations are done)")
+    p.add_argument("--profiles", type=Path, default=Path("profiles"), metavar="DIR",
+                   help="the dashboard's folder of patient profiles (default: profiles/ in the current directory); "
+                        "a --profile FILE inside it is opened in the dashboard too")
     p.set_defaults(run=run)
 
 
@@ -121,8 +124,10 @@ def run(args: argparse.Namespace) -> int:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     device_cmd = _pvitune("device", "--backend", "sim", "--id", DEMO_DEVICE_ID, "--listen", endpoint,
                           *(("--profile", str(profile)) if profile else ()))
+    opened = args.profile is not None and args.profile.resolve().parent == args.profiles.resolve()
     dashboard_cmd = _pvitune("dashboard", "--connect", endpoint, "--device", DEMO_DEVICE_ID,
-                             "--host", "127.0.0.1", "--port", str(args.port))
+                             "--host", "127.0.0.1", "--port", str(args.port), "--profiles", str(args.profiles),
+                             *(("--profile", args.profile.stem) if opened else ()))
     # Own sessions: a Ctrl-C in the terminal reaches only us, and we stop the children cleanly; should we die
     # without doing so, they are told to stop too.
     group = {"start_new_session": True, "preexec_fn": _die_with_parent if sys.platform.startswith("linux") else None}
