@@ -33,13 +33,17 @@ CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 RECORDER = """() => {
-  const rec = window.__bench = {plots: [], shown: [], frames: 0, start: performance.now()};
-  for (const tp of Object.values((window.__viserTestpoints || {}).uplots || {})) {
-    const counter = {updates: 0, label: tp.chart.axes[1].label};
-    rec.plots.push(counter);
-    const setData = tp.chart.setData.bind(tp.chart);
-    tp.chart.setData = (...args) => { counter.updates += 1; return setData(...args); };
-  }
+  const rec = window.__bench = {plots: {}, shown: [], frames: 0, start: performance.now()};
+  const wrap = () => {  // again whenever viser rebuilds a chart (its axes changed): keep counting per chart
+    for (const [id, tp] of Object.entries((window.__viserTestpoints || {}).uplots || {})) {
+      const counter = rec.plots[id] || (rec.plots[id] = {updates: 0, label: tp.chart.axes[1].label});
+      if (tp.chart.__benchWrapped) continue;
+      const setData = tp.chart.setData.bind(tp.chart);
+      tp.chart.setData = (...args) => { counter.updates += 1; return setData(...args); };
+      tp.chart.__benchWrapped = true;
+    }
+  };
+  wrap();
   let lastSeq = null;
   new MutationObserver(() => {
     const strip = document.querySelector('[data-testid=status-strip]');
@@ -48,12 +52,12 @@ RECORDER = """() => {
       rec.shown.push(Date.now() - 1000 * parseFloat(strip.dataset.tUnix));
     }
   }).observe(document.body, {subtree: true, childList: true, attributes: true});
-  const frame = () => { rec.frames += 1; rec.raf = requestAnimationFrame(frame); };
+  const frame = () => { rec.frames += 1; wrap(); rec.raf = requestAnimationFrame(frame); };
   frame();
 }"""
 RESULT = """() => { const r = window.__bench; cancelAnimationFrame(r.raf);
   return {seconds: (performance.now() - r.start) / 1000, shown: r.shown, frames: r.frames,
-          plots: r.plots.map(p => [p.label, p.updates])}; }"""
+          plots: Object.values(r.plots).map(p => [p.label, p.updates])}; }"""
 """Plot updates are counted where uplot-react hands new data to each chart (`setData`); the latency where the
 status strip's DOM changes; `frames` is the browser's own animation-frame rate (WebGL is software-rendered here)."""
 
