@@ -73,21 +73,13 @@ class _WizardSection:
         self.start.on_click(lambda _e: self._act(lambda: self.runner.start(kind)))
         self.finish.on_click(lambda _e: self._act(lambda: self.runner.finish(kind)))
         self.cancel.on_click(lambda _e: self._act(lambda: self.runner.cancel(kind)))
-        self.accept.on_click(lambda _e: self._on_accept())
+        self.accept.on_click(lambda _e: self.runner.accept(kind))
         self.message: str = ""
-        self._drawn: tuple | None = None
 
     def _act(self, action) -> None:
         problem = action()
         self.message = box(f"<b style='color:{DANGER}'>Could not start:</b> {esc(problem)}", "#fff5f5", "#ffc9c9") \
             if problem else ""
-
-    def _on_accept(self) -> None:
-        self.accept.disabled = True
-        try:
-            self.runner.accept(self.kind)
-        finally:
-            self.accept.disabled = False
 
     def add_settings(self, gui: viser.GuiApi) -> None:
         section = getattr(CalibrationSteps(), self.kind)
@@ -147,8 +139,8 @@ class _WizardSection:
         self.start.disabled = other_busy or not connected
         self.finish.visible = bool(view and view.can_finish)
         self.cancel.visible = recording
-        self.accept.visible = bool(view and (view.can_accept or step == "done"))
-        self.accept.disabled = not (view and view.can_accept and connected)
+        self.accept.visible = bool(view and view.can_accept)
+        self.accept.disabled = not connected
         result: AcceptResult | None = self.runner.results.get(self.kind)
         self.result.content = _result_html(self.kind, view, result)
         self.refresh_settings(recording)
@@ -281,9 +273,8 @@ class CalibratePanel:
     def refresh(self, frame: Frame) -> None:
         busy = self.runner.recording
         for kind in KINDS:
-            wizard = self.runner.wizard(kind)
             self.sections[kind].refresh(self.runner.view(kind), _wizard_title(kind), busy, frame.connected)
-        self._intro.content = _intro_html(self.keeper, busy, self.runner)
+        self._intro.content = _intro_html(self.keeper, busy)
         mva = self.runner.wizard("mva")
         options = tuple(f"{m} {k + 1}" for m in MUSCLES for k in range(self.keeper.steps.mva.contractions
                                                                         if not isinstance(mva, MvaWizard)
@@ -305,7 +296,7 @@ def _wizard_title(kind: str) -> str:
             "cocontraction": "Co-contraction (m_GAS, m_TA)"}[kind]
 
 
-def _intro_html(keeper: ProfileKeeper, busy: str | None, runner: CalibrationRunner) -> str:
+def _intro_html(keeper: ProfileKeeper, busy: str | None) -> str:
     who = keeper.active
     patient = (f"Results are pushed to the device and kept in <b>{esc(who.user.display_name)}</b>'s profile."
                if who else f"<span style='color:{WARNING}'><b>No profile loaded</b>: results go to the device only "

@@ -3,8 +3,11 @@
 Phase: the raw portrait of the walk (live), the portrait centred and scaled by the calibration, and the learned
 phi -> gait % map over the measured points. MVA: every contraction's envelope, per muscle, against the MVA and the
 rest baseline. Co-contraction: the walk's (u_d, u_p) scatter, coloured by which muscle dominates, with the m_GAS,
-m_TA and bisector m0 lines through the origin. uPlot charts share one x column per chart: each series is NaN where
-it has no point (see `phase_portrait`), and point counts are kept under uPlot's decimation limit.
+m_TA and bisector m0 lines through the origin.
+
+uPlot charts share one x column per chart, each series NaN where it has no point, and uPlot finds the visible part
+of a series by bisecting that column: so every chart with several series gets a sorted x column (`sorted_columns`);
+only the portraits, one loop series each, keep the walk's order. Point counts stay under uPlot's decimation limit.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import viser
 
 from ...wizards import CocontractionWizard, MvaWizard, PhaseWizard
 from ..plots import LinePlot, nice_range, series
-from ..style import DANGER, MEASURED, MUTED, REFERENCE, TRUTH, WARNING, esc
+from ..style import DANGER, MEASURED, MEASURED_LAST, MUTED, REFERENCE, TRUTH, WARNING, esc
 
 MAX_POINTS = 700
 """Points per chart: under uPlot's decimation threshold (4x the ~360 px plot width), so unsorted x is drawn as is."""
@@ -25,6 +28,8 @@ CONTRACTION_COLOURS = ("#1864ab", "#e8590c", "#2f9e44", "#9c36b5", "#c2255c", "#
 GAS_COLOUR = "#e8590c"
 TA_COLOUR = "#0b7285"
 PLOT_HEIGHT = 210
+GRID_POINTS = 121
+"""Samples of each contraction's envelope on the common time axis of the MVA charts."""
 
 
 def _thin(n: int, limit: int = MAX_POINTS) -> slice:
@@ -33,6 +38,18 @@ def _thin(n: int, limit: int = MAX_POINTS) -> slice:
 
 def _nan(n: int) -> np.ndarray:
     return np.full(n, np.nan)
+
+
+def sorted_columns(parts: list[tuple[np.ndarray, list[np.ndarray | None]]], n_series: int
+                   ) -> tuple[np.ndarray, ...]:
+    """One sorted x column and `n_series` y columns from pieces `(x, ys)`, `ys[i]` the piece's values of series i
+    (None: no values there). Ties keep their order (a vertical segment is two points at one x)."""
+    x = np.concatenate([px for px, _ in parts])
+    cols = []
+    for i in range(n_series):
+        cols.append(np.concatenate([ys[i] if ys[i] is not None else _nan(px.size) for px, ys in parts]))
+    order = np.argsort(x, kind="stable")
+    return (x[order], *(c[order] for c in cols))
 
 
 def caption(title: str, detail: str) -> str:
@@ -47,17 +64,26 @@ class PhasePlots:
         self._raw_caption = gui.add_html(caption("Raw phase portrait", "tibia angle θ against its velocity θ̇"))
         self.raw = LinePlot(gui, "tibia angle θ (deg)", "θ̇ (deg/s)", [series("walk", MEASURED, 1.0)],
                             (-30, 30), (-300, 300), height=PLOT_HEIGHT, legend=False)
-        self._scaled_caption = gui.add_html(caption("Scaled portrait (after CPC)", "shown once calibrated"))
+        self._scaled_caption = gui.add_html("")
         self.scaled = LinePlot(gui, "Θ = θ − x0 (deg)", "k (θ̇ − y0) (deg)", [
             series("walk", MEASURED, 1.0), series("critical point axes", REFERENCE, 1.0, dash=(4, 4))],
             (-30, 30), (-30, 30), height=PLOT_HEIGHT, legend=False)
-        self._map_caption = gui.add_html(caption("Phase variable φ → gait %", "shown once calibrated"))
+        self._map_caption = gui.add_html("")
         self.map = LinePlot(gui, "φ (deg)", "gait %", [
-            series("measured (heel-strike truth)", REFERENCE, points=2.0), series("learned map", DANGER, 2.5)],
+            series("measured (heel-strike truth)", MEASURED_LAST, points=3.0), series("learned map", DANGER, 2.0)],
             (0, 360), (0, 100), height=PLOT_HEIGHT)
+        self._show(raw=False, fitted=False)
+
+    def _show(self, raw: bool, fitted: bool) -> None:
+        """Figures appear once they have something to show (an empty chart reads as a broken one)."""
+        for handle in (self._raw_caption, self.raw.handle):
+            handle.visible = raw
+        for handle in (self._scaled_caption, self.scaled.handle, self._map_caption, self.map.handle):
+            handle.visible = fitted
 
     def draw(self, wizard: PhaseWizard | None) -> None:
         p = wizard.portraits() if wizard is not None else {}
+        self._show("theta" in p, "Theta" in p)
         if "theta" not in p:
             return
         theta, vel = p["theta"], p["thetadot"]
@@ -84,12 +110,17 @@ class PhasePlots:
         phi = p["phi"]
         ok = np.isfinite(truth)
         phi_pts, truth_pts = phi[ok][_thin(int(ok.sum()), 500)], truth[ok][_thin(int(ok.sum()), 500)]
-        mx, my = p["map_phi"][::3], p["map_gait"][::3]
-        self.map.set_data(np.concatenate((phi_pts, mx)), np.concatenate((truth_pts, _nan(mx.size))),
-                          np.concatenate((_nan(phi_pts.size), my)))
+        grid, gait = p["map_phi"], p["map_gait"]
+        wraps = np.flatnonzero(np.abs(np.diff(gait)) > 50.0)  # 100 % -> 0 %: a break there, not a vertical line
+        breaks = (grid[wraps] + grid[wraps + 1]) / 2
+        x, truth_col = sorted_columns([(phi_pts, [truth_pts]), (grid, [None]), (breaks, [None])], 1)
+        line = np.interp(x, grid, gait)
+        for j in wraps:
+            line[(x > grid[j]) & (x < grid[j + 1])] = np.nan
+        self.map.set_data(x, truth_col, line)
         self._map_caption.content = caption(
-            "Phase variable φ → gait %", "red: the map the device will use; grey: each sample's gait % from the "
-            "heel strikes. Points far from the line are where the estimate will be off")
+            "Phase variable φ → gait %", "red: the map the device will use; blue: each sample's gait % from the "
+            "heel strikes. Where the points leave the line, the estimate will be off")
 
 
 class MvaPlots:
@@ -101,6 +132,8 @@ class MvaPlots:
                          for m, name in (("GAS", "Plantarflexion (GAS)"), ("TA", "Dorsiflexion (TA)"))}
         self._plots: dict[str, LinePlot] = {}
         self._shape: tuple[int, float] | None = None
+        for folder in self._folders.values():
+            folder.visible = False
 
     def _build(self, n: int, contract_s: float) -> None:
         for m, folder in self._folders.items():
@@ -109,11 +142,13 @@ class MvaPlots:
             lines = [series(f"{k + 1}", CONTRACTION_COLOURS[k % len(CONTRACTION_COLOURS)], 1.6) for k in range(n)]
             lines += [series("MVA", TRUTH, 1.2, dash=(6, 4)), series("rest", MUTED, 1.0, dash=(2, 3))]
             with folder:
-                self._plots[m] = LinePlot(self._gui, "s since the prompt", "envelope (sensor units)", lines,
+                self._plots[m] = LinePlot(self._gui, "s since the 'contract!' prompt", "EMG envelope", lines,
                                           (0, contract_s), (0, 1.0), height=PLOT_HEIGHT)
         self._shape = (n, contract_s)
 
     def draw(self, wizard: MvaWizard | None) -> None:
+        for folder in self._folders.values():
+            folder.visible = wizard is not None
         if wizard is None:
             return
         n, contract_s = wizard.steps.contractions, wizard.steps.contract_s
@@ -121,24 +156,15 @@ class MvaPlots:
             self._build(n, contract_s)
         traces = wizard.traces()
         r = wizard.result
+        grid = np.linspace(0.0, contract_s, GRID_POINTS)
         for m, plot in self._plots.items():
-            rows = traces.get(m, [])
-            ts = [t for t, _ in rows]
-            t_all = np.concatenate([*ts, [0.0, contract_s, 0.0, contract_s]]) if ts else np.array([0.0, contract_s])
-            ys = []
-            at = 0
-            for t, env in rows:
-                col = _nan(t_all.size)
-                col[at:at + t.size] = env
-                ys.append(col)
-                at += t.size
+            ys = [np.interp(grid, t, env, left=np.nan, right=np.nan) if t.size > 1 else _nan(grid.size)
+                  for t, env in traces.get(m, [])]
             rest = (r.rest_gas if m == "GAS" else r.rest_ta) if r else math.nan
-            top = (rest + (r.mva_gas if m == "GAS" else r.mva_ta)) if r else math.nan
-            mva_col, rest_col = _nan(t_all.size), _nan(t_all.size)
-            mva_col[-4:-2], rest_col[-2:] = top, rest
+            top = rest + (r.mva_gas if m == "GAS" else r.mva_ta) if r else math.nan
             peak = max([float(np.nanmax(y)) for y in ys if np.isfinite(y).any()] + [0.1])
             plot.set_ranges(y_range=(0.0, nice_range(0, peak * 1.1, 0.1)[1]))
-            plot.set_data(t_all, *ys, mva_col, rest_col)
+            plot.set_data(grid, *ys, np.full(grid.size, top), np.full(grid.size, rest))
 
 
 class CocontractionPlot:
@@ -150,12 +176,13 @@ class CocontractionPlot:
             series("GAS dominant", GAS_COLOUR, points=3.0), series("TA dominant", TA_COLOUR, points=3.0),
             series("other", "rgba(134,142,150,0.45)", points=2.0), series("m_GAS", GAS_COLOUR, 2.0),
             series("m_TA", TA_COLOUR, 2.0), series("m0 bisector", TRUTH, 2.0, dash=(6, 4)),
-            series("threshold", WARNING, 1.0, dash=(2, 4))], (0, 1.2), (0, 1.2), height=300)
+            series("u_p threshold", WARNING, 1.2, dash=(3, 3)), series("u_d threshold", WARNING, 1.2, dash=(3, 3))],
+            (0, 1.2), (0, 1.2), height=300)
+        self._caption.visible = self.plot.handle.visible = False
 
     def draw(self, wizard: CocontractionWizard | None) -> None:
-        if wizard is None:
-            return
-        up, ud = wizard.live_points()
+        up, ud = wizard.live_points() if wizard is not None else (np.empty(0), np.empty(0))
+        self._caption.visible = self.plot.handle.visible = up.size > 0
         if up.size == 0:
             return
         k = _thin(up.size, 900)
@@ -165,29 +192,16 @@ class CocontractionPlot:
         th = wizard.steps.threshold
         gas = (up > th) & (ud < th) & (ud > 0)
         ta = (up < th) & (ud > th)
-        other = ~(gas | ta)
-        cols = [np.where(mask, up, np.nan) for mask in (gas, ta, other)]
-        x_parts, line_cols = [ud], []
+        points = [np.where(mask, up, np.nan) for mask in (gas, ta, ~(gas | ta))]
         c = wizard.calibration
-        slopes = (c.m_gas, c.m_ta, c.m0) if c else (math.nan,) * 3
-        for m in slopes:
-            end = min(hi, hi / m) if m > 0 else hi
-            x_parts.append(np.array([0.0, end]))
-            line_cols.append(np.array([0.0, m * end]))
-        x_parts.append(np.array([0.0, hi, hi, th, th]))  # u_p = th, a gap (NaN y), then u_d = th
-        th_col = np.array([th, th, np.nan, 0.0, hi])
-        x_all = np.concatenate(x_parts)
-        n_pts = ud.size
-        out = [np.concatenate((col, _nan(x_all.size - n_pts))) for col in cols]
-        at = n_pts
-        for line in line_cols:
-            col = _nan(x_all.size)
-            col[at:at + 2] = line
-            out.append(col)
-            at += 2
-        out.append(np.concatenate((_nan(at), th_col)))
+        slopes = (c.m_gas, c.m_ta, c.m0) if c else ()
+        ends = np.array([min(hi, hi / m) for m in slopes if m > 0])  # where each line leaves the chart
+        extra = np.concatenate(([0.0, hi], ends))
+        x, *cols = sorted_columns([(ud, [*points, _nan(ud.size)]), (extra, [None, None, None, None]),
+                                   (np.full(2, th), [None, None, None, np.array([0.0, hi])])], 4)
+        lines = [np.where(m * x <= hi * (1 + 1e-9), m * x, np.nan) for m in slopes] or [_nan(x.size)] * 3
         self.plot.set_ranges((0, hi), (0, hi))
-        self.plot.set_data(x_all, *out)
+        self.plot.set_data(x, *cols[:3], *lines, np.full(x.size, th), cols[3])
         detail = (f"{wizard.up.size or up.size} samples; orange: GAS dominant (u_p > {th:g} > u_d), teal: TA dominant "
                   f"(u_d > {th:g} > u_p)")
         if c:

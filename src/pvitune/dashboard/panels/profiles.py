@@ -69,7 +69,6 @@ class ProfilesPanel:
         try:
             outcome = action()
             self._show(outcome)
-            self._list_profiles()
             return outcome
         finally:
             self._busy.release()
@@ -124,6 +123,8 @@ class ProfilesPanel:
         key = (self.keeper.revision, frame.config_version, frame.connected, self._busy.locked())
         if key == self._drawn:
             return
+        if self._drawn is None or key[0] != self._drawn[0]:
+            self._list_profiles()  # a save or create changed what the folder holds
         self._drawn = key
         profile = self.keeper.active
         self._active.content = _active_html(profile, self.keeper, frame)
