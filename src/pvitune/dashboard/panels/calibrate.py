@@ -105,7 +105,8 @@ class _WizardSection:
         outcome = self.keeper.set_steps(replace(steps, **{self.kind: section}))
         colour = MUTED if outcome.ok else DANGER
         detail = "".join(f"<br><code>{esc(k)}</code>: {esc(v)}" for k, v in outcome.fields.items())
-        self.settings_note.content = f"<div style='color:{colour};font-size:0.82em'>{esc(outcome.message)}{detail}</div>"
+        self.settings_note.content = (f"<div data-testid='settings-{self.kind}' style='color:{colour};font-size:0.82em'>"
+                                      f"{esc(outcome.message)}{detail}</div>")
 
     def refresh_settings(self, recording: bool) -> None:
         section = getattr(self.keeper.steps, self.kind)
@@ -123,7 +124,8 @@ class _WizardSection:
                        "calibration, or Profiles ▸ Save)."
             else:
                 note = f"Kept in {who.user.display_name}'s profile. They apply at the next Start."
-            self.settings_note.content = f"<div style='color:{MUTED};font-size:0.82em'>{esc(note)}</div>"
+            self.settings_note.content = (f"<div data-testid='settings-{self.kind}' style='color:{MUTED};"
+                                          f"font-size:0.82em'>{esc(note)}</div>")
         for handle in self.inputs.values():
             handle.disabled = recording
 
