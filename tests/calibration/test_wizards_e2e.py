@@ -137,6 +137,6 @@ def test_a_bad_walk_is_refused_with_its_reason(patient: Dashboard):
     d.client.sim(activity="stand")  # the patient stops
     finished(d, "phase", 15)
     view = d.runner.view("phase")
-    assert view.step == "failed" and "no heel strike" in view.error and "heel pressure peaked" in view.error
+    assert view.step == "failed" and "no heel strike" in view.error and "stopped walking" in view.error
     assert not view.can_accept and view.can_redo
     d.client.sim(activity="walk")

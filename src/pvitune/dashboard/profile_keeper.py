@@ -162,7 +162,7 @@ class ProfileKeeper:
             except ProfileConflict as exc:  # also a lock timeout: another save in progress
                 self.conflict = str(exc)
                 self.revision += 1
-                return Outcome(False, f"Not saved: {exc}.", conflict=True)
+                return Outcome(False, f"Not saved: {exc}", conflict=True)
             except (ProfileError, OSError) as exc:
                 return Outcome(False, f"Not saved: {exc}")
             n = len(self._pending)

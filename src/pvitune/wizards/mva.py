@@ -179,7 +179,7 @@ class MvaWizard(Wizard):
                 if cur.kind == "relax":
                     instruction, prompt = f"Relax. Next: {movement}, {how}.", "relax"
                 else:
-                    instruction, prompt = f"Contract! {movement.capitalize()}: {how}.", "CONTRACT!"
+                    instruction, prompt = f"Contract! {movement[0].upper()}{movement[1:]}: {how}.", "CONTRACT!"
                 text = f"{movement} {k} of {st.contractions} - {prompt.lower()} {left:.0f} s"
         result = {}
         if self.result:

@@ -42,7 +42,8 @@ class PhaseWizard(Wizard):
         self._detector = HeelStrikeDetector()
         self._t0: float | None = None
         self._last_strike_t: float | None = None
-        self._peak_pressure = 0.0
+        self._since_strike = (np.inf, -np.inf)
+        """(lowest, highest) heel pressure since the last heel strike: why none came."""
 
     def start(self) -> None:
         self._prepare("walk")
@@ -52,7 +53,7 @@ class PhaseWizard(Wizard):
                                             float(gait.get("min_stride_s", MIN_STRIDE_S)))
         self._rows, self._strikes, self.calibration, self.error = [], [], None, None
         self._t0 = self._last_strike_t = None
-        self._peak_pressure = 0.0
+        self._since_strike = (np.inf, -np.inf)
         self.step = "walking"
 
     redo = start
@@ -71,7 +72,9 @@ class PhaseWizard(Wizard):
             if self._detector.update(t, heel):
                 self._strikes.append(len(self._rows))
                 self._last_strike_t = t
-            self._peak_pressure = max(self._peak_pressure, heel)
+                self._since_strike = (np.inf, -np.inf)
+            low, high = self._since_strike
+            self._since_strike = (min(low, heel), max(high, heel))
             self._rows.append((t, float(theta), float(vel), heel))
 
     def strides_counted(self) -> int:
@@ -90,9 +93,18 @@ class PhaseWizard(Wizard):
         if since is not None and self._last_t is not None and self._last_t - since > self.no_stride_s:
             self.step = "failed"
             self.error = (f"only {self.strides_counted()} strides in {self.seconds_walked():.0f} s: no heel strike "
-                          f"for {self.no_stride_s:.0f} s (heel pressure peaked at {self._peak_pressure:.2f}, "
-                          f"threshold {self.steps.heel_threshold:g}); check the heel sensor or lower the heel "
-                          "threshold, then redo")
+                          f"for {self.no_stride_s:.0f} s; {self._why_no_strike()}, then redo")
+
+    def _why_no_strike(self) -> str:
+        low, high = self._since_strike
+        threshold = self.steps.heel_threshold
+        if high < threshold:
+            return (f"heel pressure stayed below the threshold (peak {high:.2f} < {threshold:g}): check the heel "
+                    "sensor or lower the heel threshold")
+        if low > threshold - self._detector.hysteresis:
+            return (f"the heel stayed loaded (pressure {low:.2f} or more, threshold {threshold:g}): has the patient "
+                    "stopped walking?")
+        return f"heel pressure went {low:.2f}..{high:.2f} (threshold {threshold:g}): check the heel sensor"
 
     def finish(self) -> None:
         """Calibrate now on the strides so far (at least strides_min), without waiting for strides_max."""

@@ -286,11 +286,21 @@ class CalibratePanel:
         self._redo.disabled = not (isinstance(mva, MvaWizard) and mva.step in ("review", "failed")) or busy is not None
         now = time.monotonic()
         changed = self.runner.revision != self._drawn_revision
+        if changed and isinstance(mva, MvaWizard) and mva.step == "review" and mva.result is not None:
+            self._redo_pick.value = _weakest(mva)
         if changed or (busy is not None and now - self._last_plot >= PLOT_PERIOD_S):
             self._drawn_revision, self._last_plot = self.runner.revision, now
             self.phase_plots.draw(self.runner.wizard("phase"))
             self.mva_plots.draw(self.runner.wizard("mva"))
             self.co_plot.draw(self.runner.wizard("cocontraction"))
+
+
+def _weakest(mva: MvaWizard) -> str:
+    """The contraction furthest below its muscle's MVA (what a clinician would redo first), e.g. `TA 3`."""
+    r = mva.result
+    ratios = [(p / r.mva_gas, f"GAS {k + 1}") for k, p in enumerate(r.peaks_gas)]
+    ratios += [(p / r.mva_ta, f"TA {k + 1}") for k, p in enumerate(r.peaks_ta)]
+    return min(ratios)[1]
 
 
 def _wizard_title(kind: str) -> str:

@@ -130,7 +130,7 @@ class ProfilesPanel:
         self._active.content = _active_html(profile, self.keeper, frame)
         self._history.content = _history_html(profile)
         self._conflict_actions.visible = self.keeper.conflict is not None
-        self._save.disabled = profile is None or not self.keeper.pending
+        self._save.disabled = profile is None or not self.keeper.pending or self.keeper.conflict is not None
         self._save.label = (f"Save profile ({len(self.keeper.pending)} unsaved change"
                             f"{'s' if len(self.keeper.pending) != 1 else ''})" if self.keeper.pending
                             else "Save profile (nothing unsaved)")
@@ -178,9 +178,11 @@ def _active_html(profile: Profile | None, keeper: ProfileKeeper, frame: Frame) -
     if keeper.pending:
         lines.append(f"<span style='color:{WARNING}'><b>Unsaved:</b> {esc('; '.join(keeper.pending))}</span>")
     if keeper.conflict:
+        n = len(keeper.pending)
         lines.append(f"<div data-testid='profile-conflict' style='color:{DANGER}'><b>✘ Save refused: someone else "
-                     f"saved this profile since it was loaded.</b> {esc(keeper.conflict)}. Nothing was overwritten. "
-                     "Reload and reapply puts your unsaved changes on top of theirs.</div>")
+                     "(another dashboard, or a hand edit) saved this profile since it was loaded.</b> Nothing was "
+                     f"overwritten.<br><b>Reload and reapply</b>: their version plus your {n} unsaved change"
+                     f"{'s' if n != 1 else ''}. <b>Drop my changes</b>: their version only.</div>")
     lines.append(f"<span style='color:{MUTED}'>File: {where}/{esc(profile.user.id)}.yaml</span>")
     border = "#ffc9c9" if keeper.conflict else "#ffe066" if keeper.pending else "#b2f2bb"
     return box("<br>".join(lines), "#ffffff", border, "profile-active")
