@@ -130,7 +130,12 @@ def test_cocontraction_wizard_pushes_the_whole_emg_calibration(patient: Dashboar
 
 def test_a_bad_walk_is_refused_with_its_reason(patient: Dashboard):
     d = patient
+    assert d.client.estop()["ok"]
+    wait_for(lambda: d.client.status().get("estopped"), 5, "the estop in the status")
+    assert "emergency-stopped" in d.runner.start("phase")  # a wizard never releases an estop
+    assert d.client.status()["mode_requested"] == "off"
     assert d.client.set_mode("passive")["ok"]
+    wait_for(lambda: not d.client.status().get("estopped"), 5, "the estop released by the clinician")
     assert d.runner.start("phase") is None
     d.runner.wizard("phase").no_stride_s = 2.0
     wait_for(lambda: d.client.status().get("sim", {}).get("activity") == "walk", 5, "the wizard's walk prompt")

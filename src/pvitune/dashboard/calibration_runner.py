@@ -140,6 +140,9 @@ class CalibrationRunner:
                 return f"the {self.wizards[busy].title} is still recording: finish or cancel it first"
             if not self.session.client.connected:
                 return "the device is not connected"
+            if self._status().get("estopped"):
+                return ("the device is emergency-stopped; a calibration does not release it: choose Passive above "
+                        "when it is safe, then Start")
             try:
                 wizard = self._new(kind)
                 wizard.start()
@@ -149,6 +152,13 @@ class CalibrationRunner:
             self.results.pop(kind, None)
             self.revision += 1
             return None
+
+    def _status(self) -> dict:
+        """The device's status now (one round trip), else the last one heard."""
+        try:
+            return self.session.client.status(timeout=1.0)
+        except LinkError:
+            return self.session.client.last_status or {}
 
     def finish(self, kind: str) -> None:
         """Phase only: calibrate on the strides so far (at least the minimum)."""
