@@ -81,6 +81,7 @@ class Dashboard:
     runner: CalibrationRunner
     client: DeviceClient
     endpoint: str
+    panel: CalibratePanel
 
 
 def open_dashboard(endpoint: str, device_id: str, profiles: Path, active: str | None = None) -> Dashboard:
@@ -89,7 +90,7 @@ def open_dashboard(endpoint: str, device_id: str, profiles: Path, active: str | 
     assert client.connected, "the sim device did not come up"
     app = DashboardApp(DeviceSession(client), "127.0.0.1", 0, extra_panels=calibration_panels(keeper))
     panel = next(p for p in app.panels if isinstance(p, CalibratePanel))
-    return Dashboard(app, keeper, panel.runner, client, endpoint)
+    return Dashboard(app, keeper, panel.runner, client, endpoint, panel)
 
 
 @pytest.fixture(scope="module")

@@ -4,6 +4,7 @@ on one device, as a new patient's first visit: phase, then MVA, then co-contract
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from pvitune.control.config import config_from_dict
@@ -47,6 +48,10 @@ def test_phase_wizard_walks_in_passive_calibrates_and_pushes(patient: Dashboard)
     assert q["strides"] + q["excluded_strides"] == 10 and q["cv_mean_error_pct"] < 4 and q["reversal_fraction"] < 0.2
     portraits = d.runner.wizard("phase").portraits()
     assert {"theta", "Theta", "map_phi", "truth_pct"} <= set(portraits)
+    d.panel.phase_plots.draw(d.runner.wizard("phase"))  # the figures the clinician checks
+    x, truth, line = d.panel.phase_plots.map.handle.data
+    assert np.all(np.diff(x) >= 0) and np.nanmin(line) < 2 and np.nanmax(line) > 98
+    assert np.all(np.diff(line[np.isfinite(line)]) > -1.0)  # from heel strike on, one rising curve: no wrap drawn
     print(f"phase: CV error {q['cv_mean_error_pct']:.2f} %, reversal {q['reversal_fraction']:.3f}")
 
     result = d.runner.accept("phase")
@@ -87,6 +92,9 @@ def test_mva_wizard_prompts_the_contractions_and_redoes_one(patient: Dashboard):
     finished(d, "mva", 10)
     assert d.runner.view("mva").step == "review"
     assert len(d.runner.wizard("mva").traces()["GAS"]) == 2
+    d.panel.mva_plots.draw(d.runner.wizard("mva"))
+    t, *cols = d.panel.mva_plots._plots["TA"].handle.data
+    assert len(cols) == 2 + 2 and np.nanmax(cols[0]) - cols[3][0] == pytest.approx(r["peaks_ta"][0], rel=0.05)
     result = d.runner.accept("mva")  # the device has no EMG calibration yet: kept for the co-contraction step
     assert result.ok and "co-contraction" in result.message and d.client.config()["config"]["emg"] is None
     mva = d.runner.wizard("mva").result
@@ -105,6 +113,11 @@ def test_cocontraction_wizard_pushes_the_whole_emg_calibration(patient: Dashboar
     assert view.step == "review", view.error
     r = view.result
     assert r["m_ta"] < r["m0"] < r["m_gas"] and r["gas_samples"] >= 20 and r["ta_samples"] >= 20
+    d.panel.co_plot.draw(d.runner.wizard("cocontraction"))
+    x, gas, ta, _other, _m_gas, _m_ta, m0, *_ = d.panel.co_plot.plot.handle.data
+    assert np.all(np.diff(x) >= 0) and np.isfinite(gas).sum() > 10 and np.isfinite(ta).sum() > 10
+    finite = np.isfinite(m0)
+    assert np.allclose(m0[finite], r["m0"] * x[finite])
 
     with DeviceClient([d.endpoint], d.client.device_id, wait=10.0) as other:  # someone else pushes meanwhile
         theirs = other.set_config({"limits": {"torque_nm": 70.0}})["version"]

@@ -69,7 +69,7 @@ class PhasePlots:
             series("walk", MEASURED, 1.0), series("critical point axes", REFERENCE, 1.0, dash=(4, 4))],
             (-30, 30), (-30, 30), height=PLOT_HEIGHT, legend=False)
         self._map_caption = gui.add_html("")
-        self.map = LinePlot(gui, "φ (deg)", "gait %", [
+        self.map = LinePlot(gui, "φ at heel strike − φ (deg)", "gait %", [
             series("measured (heel-strike truth)", MEASURED_LAST, points=3.0), series("learned map", DANGER, 2.0)],
             (0, 360), (0, 100), height=PLOT_HEIGHT)
         self._show(raw=False, fitted=False)
@@ -106,21 +106,24 @@ class PhasePlots:
         self._scaled_caption.content = caption(
             "Scaled portrait (after CPC)", f"centred on x0 {cal.cpc.x0_deg:.1f}°, y0 {cal.cpc.y0_dps:.0f} °/s, "
             f"scaled by k {cal.cpc.k_s:.3f} s: one round loop per stride, φ is its polar angle")
-        truth = p["truth_pct"]
-        phi = p["phi"]
-        ok = np.isfinite(truth)
-        phi_pts, truth_pts = phi[ok][_thin(int(ok.sum()), 500)], truth[ok][_thin(int(ok.sum()), 500)]
+        self._draw_map(p)
+
+    def _draw_map(self, p: dict[str, np.ndarray]) -> None:
+        """The map against the phase travelled since heel strike: phi falls through the stride, and the map wraps
+        from 100 % to 0 % at the heel strike's phi; measured from there, a good map is one rising curve, 0 -> 100 %.
+        (A NaN does not break a uPlot line here, so the wrap cannot simply be blanked out.)"""
         grid, gait = p["map_phi"], p["map_gait"]
-        wraps = np.flatnonzero(np.abs(np.diff(gait)) > 50.0)  # 100 % -> 0 %: a break there, not a vertical line
-        breaks = (grid[wraps] + grid[wraps + 1]) / 2
-        x, truth_col = sorted_columns([(phi_pts, [truth_pts]), (grid, [None]), (breaks, [None])], 1)
-        line = np.interp(x, grid, gait)
-        for j in wraps:
-            line[(x > grid[j]) & (x < grid[j + 1])] = np.nan
-        self.map.set_data(x, truth_col, line)
+        wraps = np.flatnonzero(np.abs(np.diff(gait)) > 50.0)
+        phi_hs = float((grid[wraps[0]] + grid[wraps[0] + 1]) / 2) if wraps.size else 0.0
+        truth, ok = p["truth_pct"], np.isfinite(p["truth_pct"])
+        keep = _thin(int(ok.sum()), 500)
+        points_x = np.mod(phi_hs - p["phi"][ok][keep], 360.0)
+        self.map.set_data(*sorted_columns([(points_x, [truth[ok][keep], None]),
+                                           (np.mod(phi_hs - grid, 360.0), [None, gait])], 2))
         self._map_caption.content = caption(
-            "Phase variable φ → gait %", "red: the map the device will use; blue: each sample's gait % from the "
-            "heel strikes. Where the points leave the line, the estimate will be off")
+            "Phase variable φ → gait %", f"x: phase travelled since heel strike (φ = {phi_hs:.0f}° there, falling "
+            "through the stride). Red: the map the device will use; blue: each sample's gait % from the heel "
+            "strikes. Where the points leave the line, the estimate will be off")
 
 
 class MvaPlots:
