@@ -31,6 +31,7 @@ class WizardLink:
     def __init__(self, session: DeviceSession) -> None:
         self._client = session.client
         self._wanted: dict[str, Any] | None = None
+        self._wanted_lock = threading.Lock()
         self._wake = threading.Event()
         threading.Thread(target=self._send_prompts, name="dashboard-wizard-sim", daemon=True).start()
 
@@ -52,8 +53,9 @@ class WizardLink:
 
     def sim(self, activity: str | None = None, intent: float | None = None, speed: str | None = None,
             timeout: float | None = None) -> dict:
-        self._wanted = {k: v for k, v in (("activity", activity), ("intent", intent), ("speed", speed))
-                        if v is not None}
+        asked = {k: v for k, v in (("activity", activity), ("intent", intent), ("speed", speed)) if v is not None}
+        with self._wanted_lock:  # not yet sent: merged, the latest value of each wins
+            self._wanted = {**(self._wanted or {}), **asked}
         self._wake.set()
         return {"ok": True, "queued": True}
 
@@ -61,7 +63,8 @@ class WizardLink:
         while True:
             self._wake.wait()
             self._wake.clear()
-            wanted, self._wanted = self._wanted, None
+            with self._wanted_lock:
+                wanted, self._wanted = self._wanted, None
             if wanted:
                 reply = self._call(self._client.command, "sim", wanted)
                 if not reply.get("ok"):
