@@ -1,19 +1,17 @@
 """Real processes on loopback for the calibration tests: a sim device (its own process, over Zenoh), a dashboard
 app in this process with the Calibrate and Profiles panels, the demo, and Debian's headless Chromium.
 
-The helpers copied from tests/dashboard/conftest.py (wait_for, stop_process, the demo and browser fixtures) are the
-minimum these tests need; that folder's conftest is not imported, so the two suites stay independent.
+The browser and the process helpers come from tests/conftest.py, shared with tests/dashboard.
 """
 
 from __future__ import annotations
 
-import os
 import re
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,40 +26,17 @@ from pvitune.dashboard.server import free_port
 from pvitune.device.launch import DeviceProcess, spawn_device
 from pvitune.link import DeviceClient
 
-REPO = Path(__file__).resolve().parents[2]
-EXAMPLE_PROFILE = REPO / "profiles" / "example.yaml"
-ARTIFACTS = REPO / "tests" / "artifacts"
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
-
-
-def wait_for(predicate: Callable[[], object], timeout: float, what: str, interval: float = 0.05) -> object:
-    """Poll `predicate` until it returns something truthy; fail naming `what` after `timeout` seconds."""
-    deadline = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-        time.sleep(interval)
-
-
-def stop_process(proc: subprocess.Popen, timeout: float = 5.0) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
-def artifact(name: str) -> Path:
-    ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    return ARTIFACTS / name
+from ..conftest import (  # noqa: F401
+    ARTIFACTS,
+    CHROMIUM,
+    CHROMIUM_FLAGS,
+    ENV,
+    EXAMPLE_PROFILE,
+    REPO,
+    artifact,
+    stop_process,
+    wait_for,
+)
 
 
 @pytest.fixture(scope="module")
@@ -163,15 +138,3 @@ def demo(calibrated_profile: Path) -> Iterator[Demo]:
         proc.wait()
         raise AssertionError("pvitune demo did not stop on SIGINT within 15 s")
 
-
-@pytest.fixture(scope="session")
-def browser():
-    """Debian's Chromium driven by Playwright (never a downloaded browser)."""
-    if not Path(CHROMIUM).exists():
-        pytest.skip(f"{CHROMIUM} is not installed (apt-get install chromium)")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS)
-        yield b
-        b.close()

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import os
 import re
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,25 +15,17 @@ import pytest
 
 from pvitune.dashboard.server import free_port
 
-REPO = Path(__file__).resolve().parents[2]
-EXAMPLE_PROFILE = REPO / "profiles" / "example.yaml"
-ARTIFACTS = REPO / "tests" / "artifacts"
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
-
-
-def wait_for(predicate: Callable[[], object], timeout: float, what: str, interval: float = 0.05) -> object:
-    """Poll `predicate` until it returns something truthy; fail naming `what` after `timeout` seconds."""
-    deadline = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-        time.sleep(interval)
+from ..conftest import (  # noqa: F401
+    ARTIFACTS,
+    CHROMIUM,
+    CHROMIUM_FLAGS,
+    ENV,
+    EXAMPLE_PROFILE,
+    REPO,
+    artifact,
+    stop_process,
+    wait_for,
+)
 
 
 def websocket_handshake(port: int, origin: str | None) -> str:
@@ -49,16 +40,6 @@ def websocket_handshake(port: int, origin: str | None) -> str:
             return "open"
     except InvalidStatus as exc:
         return f"HTTP {exc.response.status_code}"
-
-
-def stop_process(proc: subprocess.Popen, timeout: float = 5.0) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 @pytest.fixture(scope="session")
@@ -161,22 +142,3 @@ def _processes_mentioning(text: str) -> list[int]:
             except OSError:
                 continue
     return found
-
-
-@pytest.fixture(scope="session")
-def browser():
-    """Debian's Chromium driven by Playwright (never a downloaded browser; Playwright gives it a fresh temporary
-    profile, the equivalent of --user-data-dir=<tmp>)."""
-    if not Path(CHROMIUM).exists():
-        pytest.skip(f"{CHROMIUM} is not installed (apt-get install chromium)")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS)
-        yield b
-        b.close()
-
-
-def artifact(name: str) -> Path:
-    ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    return ARTIFACTS / name
