@@ -4,10 +4,13 @@ sync Playwright instances cannot live in one process), and the small helpers aro
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
+import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -60,3 +63,43 @@ def browser():
         b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS)
         yield b
         b.close()
+
+
+@dataclass
+class Demo:
+    url: str
+    endpoint: str
+    device_id: str
+    proc: subprocess.Popen
+
+
+def demo_process(args: list[str]) -> Iterator[Demo]:
+    """`pvitune demo --no-browser` on a free port with `args`, as a user runs it; stopped with SIGINT (Ctrl-C)."""
+    from pvitune.dashboard.server import free_port
+
+    proc = subprocess.Popen([sys.executable, "-m", "pvitune", "demo", "--no-browser", "--port", str(free_port()),
+                             *args], env=ENV, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    assert proc.stdout is not None
+    lines: list[str] = []
+    deadline = time.monotonic() + 40
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if "Ctrl-C" in line:
+            break
+    text = "".join(lines)
+    url = re.search(r"dashboard at (http://\S+)", text)
+    where = re.search(r"on (tcp/\S+), device id '([a-z0-9-]+)'", text)
+    if not (url and where):
+        stop_process(proc)
+        raise AssertionError(f"pvitune demo did not start:\n{text}")
+    yield Demo(url.group(1), where.group(1), where.group(2), proc)
+    proc.send_signal(signal.SIGINT)  # what Ctrl-C does
+    try:
+        proc.wait(15)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise AssertionError("pvitune demo did not stop on SIGINT within 15 s")

@@ -6,11 +6,6 @@ The browser and the process helpers come from tests/conftest.py, shared with tes
 
 from __future__ import annotations
 
-import re
-import signal
-import subprocess
-import sys
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +17,6 @@ from pvitune.dashboard.calibration_runner import CalibrationRunner
 from pvitune.dashboard.device_session import DeviceSession
 from pvitune.dashboard.panels.calibrate import CalibratePanel, calibration_panels
 from pvitune.dashboard.profile_keeper import ProfileKeeper
-from pvitune.dashboard.server import free_port
 from pvitune.device.launch import DeviceProcess, spawn_device
 from pvitune.link import DeviceClient
 
@@ -33,7 +27,9 @@ from ..conftest import (  # noqa: F401
     ENV,
     EXAMPLE_PROFILE,
     REPO,
+    Demo,
     artifact,
+    demo_process,
     stop_process,
     wait_for,
 )
@@ -99,42 +95,8 @@ def calibrated_profile(tmp_path_factory) -> Path:
     return path
 
 
-@dataclass
-class Demo:
-    url: str
-    endpoint: str
-    device_id: str
-    proc: subprocess.Popen
-
-
 @pytest.fixture(scope="session")
 def demo(calibrated_profile: Path) -> Iterator[Demo]:
     """`pvitune demo --no-browser` on a free port, its profiles folder the private copy's."""
-    proc = subprocess.Popen([sys.executable, "-m", "pvitune", "demo", "--no-browser", "--port", str(free_port()),
-                             "--profile", str(calibrated_profile), "--profiles", str(calibrated_profile.parent)],
-                            env=ENV, stdout=subprocess.PIPE, text=True, start_new_session=True)
-    assert proc.stdout is not None
-    lines: list[str] = []
-    deadline = time.monotonic() + 40
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        lines.append(line)
-        if "Ctrl-C" in line:
-            break
-    text = "".join(lines)
-    url = re.search(r"dashboard at (http://\S+)", text)
-    where = re.search(r"on (tcp/\S+), device id '([a-z0-9-]+)'", text)
-    if not (url and where):
-        stop_process(proc)
-        raise AssertionError(f"pvitune demo did not start:\n{text}")
-    yield Demo(url.group(1), where.group(1), where.group(2), proc)
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(15)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-        raise AssertionError("pvitune demo did not stop on SIGINT within 15 s")
+    yield from demo_process(["--profile", str(calibrated_profile), "--profiles", str(calibrated_profile.parent)])
 

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import re
-import signal
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +19,9 @@ from ..conftest import (  # noqa: F401
     ENV,
     EXAMPLE_PROFILE,
     REPO,
+    Demo,
     artifact,
+    demo_process,
     stop_process,
     wait_for,
 )
@@ -90,45 +89,13 @@ def device(calibrated_profile: Path) -> Iterator[Device]:
     d.stop()
 
 
-@dataclass
-class Demo:
-    url: str
-    endpoint: str
-    device_id: str
-    proc: subprocess.Popen
-
-
 @pytest.fixture(scope="session")
 def demo(calibrated_profile: Path) -> Iterator[Demo]:
     """`pvitune demo --no-browser` on a free port, as a user runs it."""
-    proc = subprocess.Popen([sys.executable, "-m", "pvitune", "demo", "--no-browser", "--port", str(free_port()),
-                             "--profile", str(calibrated_profile)],
-                            env=ENV, stdout=subprocess.PIPE, text=True, start_new_session=True)
-    assert proc.stdout is not None
-    lines: list[str] = []
-    deadline = time.monotonic() + 40
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        lines.append(line)
-        if "Ctrl-C" in line:
-            break
-    text = "".join(lines)
-    url = re.search(r"dashboard at (http://\S+)", text)
-    where = re.search(r"on (tcp/\S+), device id '([a-z0-9-]+)'", text)
-    if not (url and where):
-        stop_process(proc)
-        raise AssertionError(f"pvitune demo did not start:\n{text}")
-    yield Demo(url.group(1), where.group(1), where.group(2), proc)
-    proc.send_signal(signal.SIGINT)  # what Ctrl-C does
-    try:
-        proc.wait(15)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-        raise AssertionError("pvitune demo did not stop on SIGINT within 15 s")
-    wait_for(lambda: not _processes_mentioning(where.group(1)), 5, "the demo's device and dashboard to exit")
+    running = None
+    for running in demo_process(["--profile", str(calibrated_profile)]):
+        yield running
+    wait_for(lambda: not _processes_mentioning(running.endpoint), 5, "the demo's device and dashboard to exit")
 
 
 def _processes_mentioning(text: str) -> list[int]:
