@@ -17,7 +17,8 @@ from .phase import PhaseMap
 
 CORRECTOR_TAU_S = 0.06
 """Time constant with which the estimate is pulled toward the blended target (rate-independent)."""
-PERIOD_MEMORY = 3
+PERIOD_DRIFT = 0.01
+"""How much (share, sd) the mean stride period may change from one stride to the next (speed drifts)."""
 TIMING_ONLY_PHI_NOISE_DEG = 90.0
 """phi noise at the config's maximum means the map carries no information (the heel-strike timing fallback, method
 "timing"): while heel strikes come, the target is timing alone; the map only fills in when they stop."""
@@ -26,9 +27,11 @@ DAY_PACE_SD = 0.1
 share (another day, another speed); added to the stride CV."""
 CORRECTION_BINS = 72
 """Bins of phi (5 degrees each) in which the map's bias is learned online."""
-CORRECTION_GAIN = 0.4
-"""Share of the way each completed stride moves a bin's offset toward that stride's residual."""
 MAX_CORRECTION_PCT = 15.0
+CORRECTION_FLOOR_VAR = 1.0
+"""Prior variance (gait %^2) of a bin's offset where the map is steep enough that phi's shift barely matters."""
+CORRECTION_DRIFT_VAR = 0.25
+"""How much (variance, gait %^2) a bin's offset may change from one stride to the next (the gait drifts)."""
 UNVERIFIED_PHI_VAR = 25.0
 """Until a stride has been walked today, phi may sit this far (variance, deg^2) from where the calibration put it:
 another shoe or a re-donned sensor moves the portrait."""
@@ -63,23 +66,42 @@ class FusionNoise:
     stride_cv: float = 0.025
 
 
+def _bin_slope_sq(phase_map: PhaseMap, bins: int) -> list[float]:
+    """Mean squared slope of the map (gait % per degree) over each bin of phi."""
+    width = 360.0 / bins
+    out = []
+    for i in range(bins):
+        q = [phase_map.with_slope(width * (i + (j + 0.5) / 10.0))[1] for j in range(10)]
+        out.append(sum(x * x for x in q) / len(q))
+    return out
+
+
 class MapCorrection:
     """What the map gets wrong today, learned from the strides walked so far: a gait-% offset per phi bin.
 
     Why: a shoe or a re-donned sensor shifts and scales the tibia portrait between calibration and use, so the
     calibrated map is biased by a few gait % in places (stance above all). Every completed stride shows the bias:
     its heel strikes give the time-normalised truth. Per tick only three sums grow (the mean elapsed time and the
-    mean map-minus-prediction of the bin phi is in); at a heel strike each bin's mean residual of that stride moves
-    its offset a share CORRECTION_GAIN of the way. Offsets are blended linearly between bin centres.
+    mean map-minus-prediction of the bin phi is in). At a heel strike each bin's offset is a scalar Kalman filter
+    of the strides' mean residuals there: its prior variance is what a moved portrait does to the map in that bin
+    (slope^2 x UNVERIFIED_PHI_VAR), one stride's residual is as noisy as the map there (slope^2 x phi noise^2 +
+    MAP_BIAS_PCT^2), and the offset may drift CORRECTION_DRIFT_VAR per stride. So a real bias is learned in one or
+    two strides, while one stride's own shape (noise) moves the offsets little, and less as strides accumulate.
+    Offsets are blended linearly between bin centres.
     """
 
-    __slots__ = ("_cnt", "_n", "_off", "_sum_d", "_sum_tau", "_w")
+    __slots__ = ("_cnt", "_n", "_off", "_r", "_sum_d", "_sum_tau", "_var", "_w")
 
-    def __init__(self, bins: int = CORRECTION_BINS) -> None:
+    def __init__(self, phase_map: PhaseMap, phi_var: float, bins: int = CORRECTION_BINS) -> None:
         self._n = bins
         self._w = bins / 360.0
         self._off = [0.0] * (bins + 1)
         """Offset per bin (gait %); the last entry mirrors the first (the blend across 0/360 degrees)."""
+        slope_sq = _bin_slope_sq(phase_map, bins)
+        self._r = [q * phi_var + MAP_BIAS_PCT * MAP_BIAS_PCT for q in slope_sq]
+        """Variance of one stride's mean residual in each bin (the map's own spread there)."""
+        self._var = [q * UNVERIFIED_PHI_VAR + CORRECTION_FLOOR_VAR for q in slope_sq]
+        """Variance of each bin's offset: how far today's map may still be off there."""
         self._cnt = [0] * bins
         self._sum_tau = [0.0] * bins
         self._sum_d = [0.0] * bins
@@ -105,13 +127,15 @@ class MapCorrection:
 
     def learn(self, period: float, predicted_period: float) -> None:
         """The stride just ended after `period` s; its samples were predicted at 100 %/`predicted_period`."""
-        n, off, cnt = self._n, self._off, self._cnt
+        n, off, cnt, var, r = self._n, self._off, self._cnt, self._var, self._r
         scale = 100.0 * (1.0 / period - 1.0 / predicted_period)
         for i in range(n):
             c = cnt[i]
             if c:
                 residual = scale * self._sum_tau[i] / c - self._sum_d[i] / c
-                v = off[i] + CORRECTION_GAIN * (residual - off[i])
+                gain = var[i] / (var[i] + r[i])
+                var[i] = (1.0 - gain) * var[i] + CORRECTION_DRIFT_VAR
+                v = off[i] + gain * (residual - off[i])
                 off[i] = MAX_CORRECTION_PCT if v > MAX_CORRECTION_PCT else \
                     -MAX_CORRECTION_PCT if v < -MAX_CORRECTION_PCT else v
         off[n] = off[0]
@@ -119,9 +143,11 @@ class MapCorrection:
 
     def forget_stride(self) -> None:
         """Drop the sums of the stride in progress (a missed or a double heel strike: its truth is unknown)."""
-        self._cnt = [0] * self._n
-        self._sum_tau = [0.0] * self._n
-        self._sum_d = [0.0] * self._n
+        cnt, sum_tau, sum_d = self._cnt, self._sum_tau, self._sum_d
+        for i in range(self._n):
+            cnt[i] = 0
+            sum_tau[i] = 0.0
+            sum_d[i] = 0.0
 
 
 class FusedEstimator:
@@ -131,12 +157,15 @@ class FusedEstimator:
     def __init__(self, phase_map: PhaseMap, stride_s: float, noise: FusionNoise = FusionNoise()) -> None:
         self._map = phase_map
         self._period = stride_s
-        self._periods: list[float] = []
-        """Periods measured here; until the first, the calibration's period is a guess (the speed may differ)."""
+        self._period_var = (DAY_PACE_SD * stride_s) ** 2
+        """Variance of the mean period (s^2): the calibration's period is a guess until strides are measured here
+        (another day, another speed)."""
+        self._verified = False
+        """A stride has been completed on this walk (its period measured, the map's bias observed once)."""
         self._phi_var = noise.phi_noise_deg ** 2
         self._cv = noise.stride_cv
         self._timing_only = noise.phi_noise_deg >= TIMING_ONLY_PHI_NOISE_DEG
-        self._correction = MapCorrection()
+        self._correction = MapCorrection(phase_map, self._phi_var)
         self._rate_info = 0.0
         """Information (1/variance) about this stride's pace relative to the period, from the prior and the map."""
         self._rate_sum = 0.0
@@ -161,7 +190,7 @@ class FusedEstimator:
             if progress < 110.0:
                 d_map = circular_delta(s_map, progress)
                 correction.observe(phi, tau, circular_delta(s_raw, progress))
-                if self._periods:
+                if self._verified:
                     var_map = slope * slope * self._phi_var
                 else:
                     # first stride: neither the period nor the map is verified today; a map further from timing
@@ -203,13 +232,15 @@ class FusedEstimator:
             period = t - self._t_hs
             if 0.5 * self._period < period < 1.6 * self._period:
                 self._correction.learn(period, self._period)
-                self._periods = (self._periods + [period])[-PERIOD_MEMORY:]
-                ordered = sorted(self._periods)
-                self._period = ordered[len(ordered) // 2] if len(ordered) % 2 else \
-                    0.5 * (ordered[len(ordered) // 2 - 1] + ordered[len(ordered) // 2])
+                # the mean period, a scalar Kalman filter: each stride measures it with the stride CV's spread
+                r = (self._cv * self._period) ** 2
+                gain = self._period_var / (self._period_var + r)
+                self._period += gain * (period - self._period)
+                self._period_var = (1.0 - gain) * self._period_var + (PERIOD_DRIFT * self._period) ** 2
+                self._verified = True
             else:
                 self._correction.forget_stride()
         self._t_hs = t
-        var = self._cv * self._cv + (0.0 if self._periods else DAY_PACE_SD * DAY_PACE_SD)
+        var = self._cv * self._cv + self._period_var / (self._period * self._period)
         self._rate_info = 1.0 / var
         self._rate_sum = self._rate_info
