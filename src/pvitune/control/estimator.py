@@ -39,6 +39,9 @@ PLAUSIBLE_PACE_CHANGE = 0.1
 MAP_BIAS_PCT = 2.0
 """Spread of the (corrected) map that no phi noise explains: the stride-to-stride change of the gait's shape."""
 MAP_CORRELATION_S = 0.3
+MAP_FLOOR_PCT = 1.0
+"""Least spread of the map in the blend, however fast phi moves: where the portrait passes close to its centre
+phi swings through many degrees for little gait and its noise there is larger than the calibration's average."""
 """Map readings closer than this in time carry the same error (for the pace estimate)."""
 
 
@@ -207,7 +210,8 @@ class FusedEstimator:
                     self._rate_info += info
                     self._rate_sum += info * (1.0 + d_map / progress)
                 sd_time = s_time / math.sqrt(self._rate_info)
-                w_map = 0.0 if self._timing_only else sd_time * sd_time / (sd_time * sd_time + var_map)
+                var_blend = var_map + MAP_FLOOR_PCT * MAP_FLOOR_PCT
+                w_map = 0.0 if self._timing_only else sd_time * sd_time / (sd_time * sd_time + var_blend)
                 if s_time > 99.9:
                     s_time = 99.9
                 target = s_time + w_map * circular_delta(s_map, s_time)
