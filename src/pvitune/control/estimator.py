@@ -28,6 +28,8 @@ share (another day, another speed); added to the stride CV."""
 CORRECTION_BINS = 72
 """Bins of phi (5 degrees each) in which the map's bias is learned online."""
 MAX_CORRECTION_PCT = 15.0
+SPREAD_GAIN = 0.2
+"""Share of the way each completed stride moves a bin's learned spread toward its squared residual."""
 CORRECTION_FLOOR_VAR = 1.0
 """Prior variance (gait %^2) of a bin's offset where the map is steep enough that phi's shift barely matters."""
 CORRECTION_DRIFT_VAR = 0.25
@@ -39,7 +41,7 @@ PLAUSIBLE_PACE_CHANGE = 0.1
 MAP_BIAS_PCT = 2.0
 """Spread of the (corrected) map that no phi noise explains: the stride-to-stride change of the gait's shape."""
 MAP_CORRELATION_S = 0.3
-MAP_FLOOR_PCT = 1.0
+MAP_FLOOR_PCT = 1.25
 """Least spread of the map in the blend, however fast phi moves: where the portrait passes close to its centre
 phi swings through many degrees for little gait and its noise there is larger than the calibration's average."""
 """Map readings closer than this in time carry the same error (for the pace estimate)."""
@@ -90,10 +92,12 @@ class MapCorrection:
     (slope^2 x UNVERIFIED_PHI_VAR), one stride's residual is as noisy as the map there (slope^2 x phi noise^2 +
     MAP_BIAS_PCT^2), and the offset may drift CORRECTION_DRIFT_VAR per stride. So a real bias is learned in one or
     two strides, while one stride's own shape (noise) moves the offsets little, and less as strides accumulate.
-    Offsets are blended linearly between bin centres.
+    Offsets are blended linearly between bin centres. Each bin also learns its spread (mean square of the residual
+    about the offset): where today's map is worse than phi noise explains (phi swinging near the portrait's
+    centre, a loop), the blend leans on timing there.
     """
 
-    __slots__ = ("_cnt", "_n", "_off", "_r", "_sum_d", "_sum_tau", "_var", "_w")
+    __slots__ = ("_cnt", "_n", "_off", "_r", "_spread", "_sum_d", "_sum_tau", "_var", "_w")
 
     def __init__(self, phase_map: PhaseMap, phi_var: float, bins: int = CORRECTION_BINS) -> None:
         self._n = bins
@@ -105,9 +109,16 @@ class MapCorrection:
         """Variance of one stride's mean residual in each bin (the map's own spread there)."""
         self._var = [q * UNVERIFIED_PHI_VAR + CORRECTION_FLOOR_VAR for q in slope_sq]
         """Variance of each bin's offset: how far today's map may still be off there."""
+        self._spread = [0.0] * bins
+        """Mean square of each bin's residual about its offset over the recent strides (0 until learned)."""
         self._cnt = [0] * bins
         self._sum_tau = [0.0] * bins
         self._sum_d = [0.0] * bins
+
+    def spread(self, phi: float) -> float:
+        """Learned variance (gait %^2) of the corrected map in the bin phi is in."""
+        i = int(phi * self._w)
+        return self._spread[i if i < self._n else self._n - 1]
 
     def offset(self, phi: float) -> float:
         x = phi * self._w - 0.5
@@ -130,12 +141,14 @@ class MapCorrection:
 
     def learn(self, period: float, predicted_period: float) -> None:
         """The stride just ended after `period` s; its samples were predicted at 100 %/`predicted_period`."""
-        n, off, cnt, var, r = self._n, self._off, self._cnt, self._var, self._r
+        n, off, cnt, var, r, spread = self._n, self._off, self._cnt, self._var, self._r, self._spread
         scale = 100.0 * (1.0 / period - 1.0 / predicted_period)
         for i in range(n):
             c = cnt[i]
             if c:
                 residual = scale * self._sum_tau[i] / c - self._sum_d[i] / c
+                e = residual - off[i]
+                spread[i] += SPREAD_GAIN * (e * e - spread[i])
                 gain = var[i] / (var[i] + r[i])
                 var[i] = (1.0 - gain) * var[i] + CORRECTION_DRIFT_VAR
                 v = off[i] + gain * (residual - off[i])
@@ -195,6 +208,9 @@ class FusedEstimator:
                 correction.observe(phi, tau, circular_delta(s_raw, progress))
                 if self._verified:
                     var_map = slope * slope * self._phi_var
+                    learned = correction.spread(phi)  # where today's strides showed the map worse than phi noise
+                    if learned > var_map:
+                        var_map = learned
                 else:
                     # first stride: neither the period nor the map is verified today; a map further from timing
                     # than a plausible change of speed explains has more likely moved (another shoe, sensor)
