@@ -48,8 +48,11 @@ def test_the_maps_bias_is_learned_from_completed_strides():
     err = circular_error(run(est, t, phi, strike), truth)
     n = int(round(PERIOD * RATE))
     per_stride = err.reshape(12, n).max(axis=1)
-    assert per_stride[1] > 2.0  # the first strides follow the biased map
-    assert per_stride[-3:].max() < 0.5 * per_stride[1] and per_stride[-3:].max() < 1.0
+    assert per_stride[0] > 2.0  # the first stride follows the biased map
+    assert per_stride[-3:].max() < 0.5 * per_stride[0] and per_stride[-3:].max() < 1.0
+    for g in (20.0, 30.0, 40.0, 80.0):  # the offsets are the bias, where phi reads it
+        phi_g = 360.0 - 3.6 * (g - stance_shift(g))
+        assert abs(est._correction.offset(phi_g) - stance_shift(g)) < 0.4, g
 
 
 def test_a_stride_with_a_missed_heel_strike_teaches_nothing():
