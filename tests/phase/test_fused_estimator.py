@@ -64,6 +64,50 @@ def test_a_stride_with_a_missed_heel_strike_teaches_nothing():
     assert err.reshape(10, n)[-2:].max() < 1.0
 
 
+def walk_periods(periods, map_bias_pct):
+    """Like `walk`, stride j lasting periods[j] s; `map_bias_pct(truth, j)` is stride j's map error."""
+    t, phi, strike, g = [], [], [], []
+    t0 = 0.0
+    for j, period in enumerate(periods):
+        n = int(round(period * RATE))
+        gj = np.arange(n) / n * 100.0
+        t.append(t0 + np.arange(n) / RATE)
+        phi.append(np.mod(360.0 - 3.6 * (gj - map_bias_pct(gj, j)), 360.0))
+        strike.append(np.arange(n) == 0)
+        g.append(gj)
+        t0 += n / RATE
+    return np.concatenate(t), np.concatenate(phi), np.concatenate(strike), np.concatenate(g)
+
+
+def test_the_period_follows_a_speed_change_and_averages_odd_strides():
+    """The mean period is filtered: another day's cadence is taken up from the first stride, one odd stride in a
+    steady walk moves it only part of the way."""
+    t, phi, strike, _ = walk_periods([1.0] * 6, lambda g, j: 0.0 * g)
+    est = FusedEstimator(linear_map(), PERIOD, FusionNoise(phi_noise_deg=0.5, stride_cv=0.03))
+    run(est, t, phi, strike)
+    assert abs(est._period - 1.0) < 0.01  # calibrated at 1.2 s; 17 % faster today
+    steady = [1.2] * 12
+    t, phi, strike, _ = walk_periods(steady + [1.0, 1.2], lambda g, j: 0.0 * g)
+    est = FusedEstimator(linear_map(), PERIOD, FusionNoise(phi_noise_deg=0.5, stride_cv=0.03))
+    upto = t < sum(steady) + 1.0 + 0.1  # just past the heel strike that ends the odd stride
+    run(est, t[upto], phi[upto], strike[upto])
+    assert est._period > 1.2 - 0.5 * 0.2
+
+
+def test_where_the_map_is_noisy_today_timing_carries_the_estimate():
+    """A stretch of phi where the map errs by +-6 % from stride to stride (a portrait passing near its centre): the
+    bin's learned spread hands that stretch to timing, so the error there falls well below the map's."""
+    def noisy(g, j):
+        return np.where((g > 80.0) & (g < 90.0), 6.0 if j % 2 else -6.0, 0.0)
+
+    t, phi, strike, truth = walk_periods([PERIOD] * 12, noisy)
+    est = FusedEstimator(linear_map(), PERIOD, FusionNoise(phi_noise_deg=0.5, stride_cv=0.03))
+    err = circular_error(run(est, t, phi, strike), truth)
+    n = int(round(PERIOD * RATE))
+    per_stride = err.reshape(12, n).max(axis=1)
+    assert per_stride[:2].min() > 3.0 and per_stride[-4:].max() < 2.0
+
+
 def test_the_first_heel_strike_corrects_a_map_only_start():
     """Before any heel strike only the map speaks; if it said 30 % the first heel strike brings it back to 0."""
     t, phi, strike, _ = walk(3, lambda g: 0.0 * g)

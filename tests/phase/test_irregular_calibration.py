@@ -114,7 +114,8 @@ def test_moved_centre_calibrates_a_loop_the_paper_refuses():
 
 
 @pytest.mark.parametrize("scenario, index", [("stance_loop", 0), ("double_bump", 2), ("small_slow_stiff", 0),
-                                             ("strike_early", 0), ("strike_late", 1)])
+                                             ("strike_early", 0), ("strike_late", 1), ("asymmetric", 3),
+                                             ("stance_loop_large", 0), ("combined", 0)])
 def test_fused_meets_the_targets_where_it_calibrates(scenario, index):
     _, cal, ev = case_frames(scenario, index)
     c = calibrate_phase(strides_of(cal), centre="monotone")
@@ -134,14 +135,16 @@ def test_day_to_day_targets(scenario, index):
 
 KNOWN_GAPS = {
     ("day_shoe", 1): "7.7 % max in the first stride after the shoe change (the map is 5-10 % off in stance and "
-                     "the period is not yet measured); 4.0 % from the second stride on",
-    ("day_mounting", 1): "4.5 % max in the first stride after the IMU was mounted again, 4.4 % at 61 % of a later "
+                     "the period is not yet measured); 3.9 % from the second stride on",
+    ("day_mounting", 1): "4.5 % max in the first stride after the IMU was mounted again, 4.0 % at 63 % of a later "
                          "stride (push-off, where phi slows)",
-    ("day_mounting", 2): "5.4 % max in the first stride after the IMU was mounted again; 1.8 % from the second on",
-    ("day_speed", 2): "6.2 % max in the first stride after an 11 % faster cadence; 1.9 % from the second on",
-    ("stride_spread_10pct", 0): "5.0 % max at 50-65 % of strides 10 % shorter or longer than the recent ones",
-    ("stance_loop_large", 1): "5.3 % max (mean 0.88 %) in late swing and at push-off; the loop is carried by timing",
-    ("small_irregular", 0): "5.9 % max, mean 1.3 %: the map's own error is 4-5 % (sd) in stance",
+    ("day_mounting", 2): "5.4 % max in the first stride after the IMU was mounted again; 1.3 % from the second on",
+    ("day_speed", 2): "6.2 % max in the first stride after an 11 % faster cadence; 1.8 % from the second on",
+    ("stride_spread_10pct", 0): "4.7 % max (mean 1.13 %) at 56 % of a stride 10 % shorter or longer than the "
+                                "recent ones",
+    ("stance_loop_large", 1): "4.4 % max (mean 0.86 %) at 89 % of the second stride, where phi swings near the "
+                              "moved centre (the map's spread there is learned from that stride on)",
+    ("small_irregular", 0): "4.5 % max, mean 1.15 %: the map's own error is 4-5 % (sd) in stance",
 }
 
 
