@@ -33,6 +33,8 @@ TYPING_MERGE_S = 2.0
 Curve = tuple[tuple[float, ...], tuple[float, ...]]
 """(pct, value) of one curve's knots."""
 Curves = dict[str, Curve]
+Extra = dict[str, float]
+"""Settings an undo step holds beside the curves (the knobs' HVC gain); the draft only keeps them per step."""
 
 
 def curves_from_impedance(impedance: dict[str, Any]) -> Curves:
@@ -94,6 +96,8 @@ class CurveDraft:
         self.base_version = device_version
         start = curves_from_impedance(device_config["impedance"])
         self._history: list[Curves] = [start]
+        self._extras: list[Extra] = [{}]
+        """Beside each step of `_history`: what else that step holds (`extra`)."""
         self._pos = 0
         self._dragging = False
         self._typing: tuple[tuple[str, int, str], float] | None = None
@@ -110,6 +114,28 @@ class CurveDraft:
     def curves(self) -> Curves:
         with self._lock:
             return dict(self._history[self._pos])
+
+    @property
+    def extra(self) -> Extra:
+        """The current step's settings beside the curves (empty unless a knob put some there)."""
+        with self._lock:
+            return dict(self._extras[self._pos])
+
+    def fill_extra(self, key: str, value: float) -> None:
+        """Give `key` the value `value` in every step that lacks it (steps made before anyone kept it held the
+        value then in force), so that undoing to them restores it."""
+        with self._lock:
+            for extra in self._extras:
+                extra.setdefault(key, value)
+
+    def follow_extra(self, key: str, old: float, new: float) -> None:
+        """The device now runs `new` for `key` (someone else's change): every step that held the device's `old`
+        follows it, as the curves nobody edited do in `device_changed`."""
+        with self._lock:
+            for extra in self._extras:
+                if extra.get(key) == old:
+                    extra[key] = new
+            self.revision += 1
 
     def curve(self, name: str) -> Curve:
         with self._lock:
@@ -166,7 +192,10 @@ class CurveDraft:
         return out
 
     # ---- editing (each call is one undo step unless inside a drag) ----
-    def _commit(self, curves: Curves, typing: tuple[str, int, str] | None = None) -> None:
+    def _commit(self, curves: Curves, typing: tuple[str, int, str] | None = None,
+                extra: Extra | None = None) -> None:
+        """A new step (or the current one, inside a drag or a merged gesture); `extra` None keeps the step's."""
+        extra = dict(self._extras[self._pos]) if extra is None else dict(extra)
         if not self.dirty:  # a new edit starts from what the device runs now
             self.base_version = self.device_version
         self.revision += 1
@@ -176,10 +205,11 @@ class CurveDraft:
                         and now - self._typing[1] < TYPING_MERGE_S and self._pos > 0)
         self._typing = (typing, now) if typing is not None else None
         if self._dragging or merge_typing:
-            self._history[self._pos] = curves
-        elif curves != self._history[self._pos]:
-            del self._history[self._pos + 1:]
+            self._history[self._pos], self._extras[self._pos] = curves, extra
+        elif (curves, extra) != (self._history[self._pos], self._extras[self._pos]):
+            del self._history[self._pos + 1:], self._extras[self._pos + 1:]
             self._history.append(curves)
+            self._extras.append(extra)
             self._pos += 1
 
     def _with_curve(self, name: str, pct: tuple[float, ...], value: tuple[float, ...],
@@ -192,8 +222,9 @@ class CurveDraft:
         """A drag gesture is one undo step however many updates it sends."""
         with self._lock:
             if not self._dragging:
-                del self._history[self._pos + 1:]
+                del self._history[self._pos + 1:], self._extras[self._pos + 1:]
                 self._history.append(dict(self._history[self._pos]))
+                self._extras.append(dict(self._extras[self._pos]))
                 self._pos += 1
                 self._dragging = True
 
@@ -203,6 +234,7 @@ class CurveDraft:
                 self._dragging = False
                 if self._history[self._pos] == self._history[self._pos - 1]:
                     self._history.pop()
+                    self._extras.pop()
                     self._pos -= 1
 
     def drag_knot(self, name: str, index: int, pct: float, value: float) -> tuple[float, float]:
@@ -259,20 +291,22 @@ class CurveDraft:
             del pcts[index], values[index]
             self._with_curve(name, tuple(pcts), tuple(values))
 
-    def set_curves(self, curves: Curves, gesture: str, focus: str | None = None) -> None:
+    def set_curves(self, curves: Curves, gesture: str, focus: str | None = None, extra: Extra | None = None) -> None:
         """Replace every curve at once (a knob moved): one undo step per `gesture` (a slider's updates within
-        TYPING_MERGE_S of each other merge, as keystrokes do). `focus`: the curve the chart should show."""
+        TYPING_MERGE_S of each other merge, as keystrokes do). `focus`: the curve the chart should show; `extra`:
+        the step's settings beside the curves (None: unchanged)."""
         with self._lock:
             self._dragging = False
-            self._commit({name: curves[name] for name in CURVE_NAMES}, typing=(gesture, -1, "curves"))
+            self._commit({name: curves[name] for name in CURVE_NAMES}, typing=(gesture, -1, "curves"), extra=extra)
             if focus in CURVE_NAMES:
                 self.focus = ((self.focus[0] if self.focus else 0) + 1, focus)
 
-    def revert(self) -> None:
-        """Back to what the device runs (itself undoable)."""
+    def revert(self, extra: Extra | None = None) -> None:
+        """Back to what the device runs (itself undoable); `extra` is what the device runs beside the curves
+        (None: nothing kept)."""
         with self._lock:
             self._dragging = False
-            self._commit(self.device_curves())
+            self._commit(self.device_curves(), extra=extra or {})
             self.base_version = self.device_version
 
     def undo(self) -> None:

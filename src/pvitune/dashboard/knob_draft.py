@@ -10,8 +10,9 @@ of it; a config that is not (points pushed, a version restored, a profile applie
 A knob move writes the knob image of the base into the draft (one undo step per slider gesture). Point edits and
 knob changes never mix in one push: once the draft holds edits that are no knob setting of the base (a dragged
 point), the knobs show what the device runs and are locked until those edits are pushed (then they are the new
-base) or reverted. The HVC gain scales the EMG calibration, not a curve: its change is held here and pushed with
-the curves.
+base) or reverted. The HVC gain scales the EMG calibration, not a curve: each undo step of the draft keeps it beside
+the curves (`CurveDraft.extra`), so undo and redo walk through gain changes as through curve changes; it is pushed
+with the curves.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from ..tuning.knobs import SPECS, KnobError, KnobSettings, describe_change, knob
 from .curve_draft import CurveDraft, Curves, curves_from_impedance, same_curves
 
 PAPER = "the paper's default curves"
+GAIN = "hvc_gain"
+"""The key of the HVC gain in the draft's steps (`CurveDraft.extra`)."""
 
 
 class KnobDraft:
@@ -44,8 +47,11 @@ class KnobDraft:
         """The draft holds edits that are no knob setting of the base: the knobs are locked."""
         self.revision = 0
         """Bumped whenever anything shown changes."""
+        draft.fill_extra(GAIN, self.device_settings.hvc_gain)
         self._synced: tuple[int, int] | None = (draft.device_version, draft.revision)
         self._image: Curves = draft.curves
+        self._image_settings = self.settings
+        """The knob settings `_image` is the image of (shown again when an undo comes back to it)."""
 
     # ---- reading ----
     @property
@@ -91,19 +97,23 @@ class KnobDraft:
             except KnobError as exc:
                 knob, problem = next(iter(exc.fields.items()))
                 return f"{SPECS[knob].label if knob in SPECS else knob}: {problem}"
-            self.settings = settings
+            self.settings = self._image_settings = settings
             self._image = curves
-            if not same_curves(curves, self.draft.curves):
-                self.draft.set_curves(curves, f"knob:{gesture}", SPECS[gesture].target if gesture in SPECS else None)
+            extra = self.draft.extra
+            if not same_curves(curves, self.draft.curves) or extra.get(GAIN) != settings.hvc_gain:
+                self.draft.set_curves(curves, f"knob:{gesture}", SPECS[gesture].target if gesture in SPECS else None,
+                                      extra={**extra, GAIN: settings.hvc_gain})
             self._synced = (self.draft.device_version, self.draft.revision)
             self.revision += 1
             return None
 
     def revert(self) -> None:
-        """Forget the un-pushed knob change (the draft's own Revert puts the curves back)."""
+        """Back to what the device runs, curves and HVC gain (one undo step of the draft)."""
         with self._lock:
-            self.settings = self.device_settings
+            self.draft.revert(extra={GAIN: self.device_settings.hvc_gain})
+            self.settings = self._image_settings = self.device_settings
             self._image = self.draft.device_curves()
+            self._synced = (self.draft.device_version, self.draft.revision)
             self.revision += 1
 
     # ---- following the device and the draft (the refresh thread; cheap when nothing changed) ----
@@ -125,28 +135,36 @@ class KnobDraft:
         if read is None:  # points pushed, a version restored, a profile applied: the knobs start from there
             self.base, self.base_origin = config_from_dict(config), f"the curves of config v{version}"
             read = KnobSettings()
+        old_gain = self.device_settings.hvc_gain
+        if read.hvc_gain != old_gain and self.draft.extra.get(GAIN) == old_gain:  # not our gain change: follow it
+            self.draft.follow_extra(GAIN, old_gain, read.hvc_gain)
         self.device_settings = read
         if was_following:
             self.settings = read
 
     def _follow_draft(self) -> None:
+        """The knobs of the draft's current step (an edit, an undo or redo, a revert): its curves and HVC gain."""
         curves = self.draft.curves
+        gain = float(self.draft.extra.get(GAIN, self.device_settings.hvc_gain))
         if same_curves(curves, self._image):
             self.point_edits = False
+            self.settings = dataclasses.replace(self._image_settings, hvc_gain=gain)
             return
         if same_curves(curves, self.draft.device_curves()):  # reverted or undone to what the device runs
-            keep_gain = self.settings.hvc_gain
-            self.settings = dataclasses.replace(self.device_settings, hvc_gain=keep_gain)
+            self.settings = self._image_settings = dataclasses.replace(self.device_settings, hvc_gain=gain)
             self.point_edits = False
             self._image = curves
             return
-        emg = knob_partial(self.base, dataclasses.replace(KnobSettings(), hvc_gain=self.settings.hvc_gain))
+        try:
+            emg = knob_partial(self.base, dataclasses.replace(KnobSettings(), hvc_gain=gain))
+        except KnobError:  # a gain kept from before the base lost its EMG calibration
+            emg = {}
         read = self._read(merge(merge(self.draft.device_config, emg), {"impedance": _impedance(curves)}))
         self.point_edits = read is None
         if read is None:
             self.settings = self.device_settings
         else:  # undo/redo between knob settings
-            self.settings = read
+            self.settings = self._image_settings = read
             self._image = curves
 
     def _read(self, config: dict[str, Any]) -> KnobSettings | None:

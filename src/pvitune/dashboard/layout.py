@@ -12,6 +12,7 @@ keeper and wizard runner the Calibrate and Profiles tabs share, `ctx.trials` the
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -19,6 +20,7 @@ import viser
 
 from .access import LOCAL, Access
 from .device_session import DeviceSession
+from .patient_reference import ShownReference, shown_reference
 
 if TYPE_CHECKING:
     from .calibration import Calibration
@@ -80,6 +82,12 @@ class PanelContext:
     """Who this dashboard is and what its role allows (`access.can_tune`; a viewer may only watch and stop)."""
     trials: SessionTrials | None = None
     """This session's trials (None: a dashboard without the Session tab, e.g. a replay)."""
+
+    def shown_reference(self, status: Mapping[str, Any] | None) -> ShownReference:
+        """The reference the live plots show: the loaded profile's choice, else the virtual patient's band, else
+        slow walking (reads the keeper's active profile, no I/O: the refresh thread calls it)."""
+        keeper = self.calibration.keeper if self.calibration is not None else None
+        return shown_reference(keeper.active if keeper is not None else None, status)
 
     def require_calibration(self) -> Calibration:
         """For the panels that cannot work without it."""

@@ -2,32 +2,22 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
 
 import numpy as np
 
 from ..control.curves import PeriodicCurve
 from ..control.impedance import CURVE_NAMES, ImpedanceModel, expected_torque
-from ..reference import SPEED_BANDS, load_reference
+from ..reference import ReferenceChoice, load_choice
 from .curve_draft import Curves
 
 DEFAULT_STRIDE_S = 1.25
-DEFAULT_BAND = "Slow"
-"""The reference closest to the paper's 0.8 m/s treadmill walking."""
-
-
-def reference_band(status: Mapping[str, Any] | None) -> str:
-    """The virtual patient's speed band when it has one, else slow walking."""
-    speed = ((status or {}).get("sim") or {}).get("speed")
-    return speed if speed in SPEED_BANDS else DEFAULT_BAND
 
 
 @dataclass(frozen=True)
 class ReferenceKinematics:
-    """One speed band's reference on a gait-% grid, with the ankle velocity the torque law needs."""
+    """One reference (data set and band) on a gait-% grid, with the ankle velocity the torque law needs."""
 
     pct: np.ndarray
     ankle_deg: np.ndarray
@@ -39,8 +29,9 @@ class ReferenceKinematics:
 
 
 @lru_cache(maxsize=16)
-def reference_kinematics(band: str = "Slow", stride_s: float = DEFAULT_STRIDE_S) -> ReferenceKinematics:
-    ref = load_reference(band)
+def reference_kinematics(choice: ReferenceChoice = ReferenceChoice(),
+                         stride_s: float = DEFAULT_STRIDE_S) -> ReferenceKinematics:
+    ref = load_choice(choice)
     # d(angle)/d(gait %) x (100 % per stride) / (s per stride); periodic ends so 0 % and 100 % agree.
     dpct = np.gradient(ref.ankle_deg, ref.pct)
     return ReferenceKinematics(ref.pct, ref.ankle_deg, ref.ankle_sd_deg, dpct * 100.0 / stride_s,

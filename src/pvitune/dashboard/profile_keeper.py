@@ -25,6 +25,7 @@ from ..control.config import ConfigError, config_from_dict, merge
 from ..link import DeviceClient
 from ..profiles import (
     CalibrationSteps,
+    PatientReference,
     Profile,
     ProfileConflict,
     ProfileError,
@@ -163,6 +164,12 @@ class ProfileKeeper:
                 self._loose_steps = steps
                 self.revision += 1
             return Result(True, "Wizard settings changed (no profile loaded: they are not kept).")
+
+    def set_reference(self, reference: PatientReference | None) -> Result:
+        """The patient's walking (leg length, speed, data set) that chooses their reference, or None to remove it:
+        into the active profile, pending until saved; refused (naming the field, nothing changed) if invalid."""
+        what = "patient reference" if reference is not None else "patient reference removed"
+        return self.change(what, lambda p: replace(p, reference=reference))
 
     def _template_profile(self) -> Profile:
         if self._template is None:

@@ -17,7 +17,7 @@ from ..analysis import configs
 from ..analysis.report import ROWS, format_value
 from ..analysis.strides import GRID_PCT
 from ..analysis.visit_report import MODE_NAMES
-from ..reference import load_reference
+from ..reference import ReferenceChoice, load_choice
 from .trials import Trial
 
 CURVES = (("ankle_deg", "ankle_deg"), ("torque_nm_per_kg", "torque_nm_per_kg"), ("power_w_per_kg", "power_w_per_kg"))
@@ -46,8 +46,8 @@ class Comparison:
     second: Trial
     ensembles: dict[str, tuple[Ensemble, Ensemble]]
     reference: dict[str, np.ndarray]
-    """The first trial's speed band, on GRID_PCT."""
-    band: str
+    """The first trial's reference (data set and band), on GRID_PCT."""
+    choice: ReferenceChoice
     metrics: list[MetricChange]
     changes: list[str]
     """What was changed between the trials, one sentence each (empty: nothing)."""
@@ -90,7 +90,7 @@ def compare(first: Trial, second: Trial) -> Comparison:
     """`first` and `second` must have results (`Trial.analysis`)."""
     if first.analysis is None or second.analysis is None:
         raise ValueError("both trials need results to be compared")
-    ref = load_reference(first.analysis.band)
+    ref = load_choice(first.analysis.reference)
     reference = {key: np.interp(GRID_PCT, ref.pct, getattr(ref, attr)) for key, attr in CURVES}
     ensembles = {key: (ensemble(first.analysis.curves.get(key)), ensemble(second.analysis.curves.get(key)))
                  for key, _ in CURVES}
@@ -98,5 +98,5 @@ def compare(first: Trial, second: Trial) -> Comparison:
     metrics = [MetricChange(label[0].upper() + label[1:], format_value(ma[key], pattern),
                             format_value(mb[key], pattern), _change(ma[key], mb[key], pattern))
                for key, label, pattern in ROWS]
-    return Comparison(first, second, ensembles, reference, first.analysis.band, metrics,
+    return Comparison(first, second, ensembles, reference, first.analysis.reference, metrics,
                       config_changes(first, second))

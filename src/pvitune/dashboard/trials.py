@@ -25,6 +25,7 @@ from ..analysis.visit_report import ReportTrial, render
 from ..link import DeviceClient, LinkError
 from ..link.messages import MAX_NAME
 from ..recording import RecordingError, config_history, read_recording
+from ..reference import ReferenceChoice
 from ..result import Result
 from .delivery import Delivery
 from .device_session import DeviceSession
@@ -70,6 +71,9 @@ class Trial:
     path: Path | None = None
     analysis: TrialAnalysis | None = None
     meta: dict[str, Any] = field(default_factory=dict)
+    reference: ReferenceChoice | None = None
+    """The patient profile's reference at Start, which the analysis uses; None: the recording's own (the virtual
+    patient's band, else the default)."""
 
     @property
     def label(self) -> str:
@@ -143,8 +147,9 @@ class SessionTrials:
         return [t for t in self.snapshot() if t.state == "ready"]
 
     # ---- commands (GUI callbacks) ----
-    def start(self, name: str) -> Result:
-        """Start recording trial `name` on the device (the answer arrives later: `snapshot()`)."""
+    def start(self, name: str, reference: ReferenceChoice | None = None) -> Result:
+        """Start recording trial `name` on the device (the answer arrives later: `snapshot()`); `reference`: what
+        to analyse it against (None: the recording's own)."""
         name = name.strip()
         problem = name_problem(name)
         if problem:
@@ -152,7 +157,7 @@ class SessionTrials:
         with self._lock:
             if self.busy or any(t.state in ("starting", "recording", "stopping") for t in self._trials):
                 return Result.refused("A trial is already being recorded: stop it first.")
-            trial = Trial(len(self._trials) + 1, name)
+            trial = Trial(len(self._trials) + 1, name, reference=reference)
             self._trials.append(trial)
             self.message = None
             self.revision += 1
@@ -252,7 +257,8 @@ class SessionTrials:
         self._set(trial, state="analysing", path=path, progress=1.0)
         try:
             rec = read_recording(path)
-            analysis = analyse(rec, trial.name)
+            ref = trial.reference
+            analysis = analyse(rec, trial.name, band=ref.band if ref else None, dataset=ref.dataset if ref else None)
         except RecordingError as exc:
             self._fail(trial, f"Could not compute the results: {exc}")
             return

@@ -13,6 +13,7 @@ from .model import (
                     DeviceSettings,
                     HistoryEntry,
                     MvaSteps,
+                    PatientReference,
                     PhaseSteps,
                     Profile,
                     User,
@@ -25,9 +26,9 @@ from .validate import parse_profile, profile_from_document, profile_path
 
 __all__ = [
     "CURRENT_SCHEMA", "MIGRATIONS", "CalibrationSteps", "CocontractionSteps", "DeviceSettings", "HistoryEntry",
-    "Migration", "MvaSteps", "PhaseSteps", "Problem", "Profile", "ProfileConflict", "ProfileError", "ProfileExists",
-    "ProfileListing", "ProfileLockTimeout", "ProfileStore", "User", "backups", "changed_fields", "check",
-    "config_dict", "dump_profile", "duplicated", "load_profile", "new_profile", "parse_profile",
-    "profile_from_document", "profile_lock", "profile_path", "save_profile", "summarize", "to_document",
-    "updated_from_config",
+    "Migration", "MvaSteps", "PatientReference", "PhaseSteps", "Problem", "Profile", "ProfileConflict",
+    "ProfileError", "ProfileExists", "ProfileListing", "ProfileLockTimeout", "ProfileStore", "User", "backups",
+    "changed_fields", "check", "config_dict", "dump_profile", "duplicated", "load_profile", "new_profile",
+    "parse_profile", "profile_from_document", "profile_lock", "profile_path", "save_profile", "summarize",
+    "to_document", "updated_from_config",
 ]

@@ -1,8 +1,9 @@
 """The profile as the program sees it: typed, complete and valid (parse or construct, never half-checked).
 
-The controller part is a `ControllerConfig` (already validated by `config_from_dict`); around it sit the user, the
-device to push to, the settings of the calibration wizards, notes and the history of pushes. The file layout is
-`to_document()`; the body mass is kept once, in the config, and written under `user`.
+The controller part is a `ControllerConfig` (already validated by `config_from_dict`); around it sit the user (and,
+optionally, how they walk, which chooses their able-bodied reference), the device to push to, the settings of the
+calibration wizards, notes and the history of pushes. The file layout is `to_document()`; the body mass is kept once,
+in the config, and written under `user`.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from typing import Any, Literal, get_args
 from ..control.config import ControllerConfig
 from ..control.cpc import MIN_STRIDES
 from ..control.gait import HEEL_THRESHOLD
+from ..reference import DEFAULT_DATASET, ReferenceChoice, choose_reference, dimensionless_speed
 from .migrations import CURRENT_SCHEMA
 
 DEFAULT_DEVICE_ID = "sim"
@@ -23,6 +25,8 @@ EVENTS = ("push", "calibration", "edit")
 """History events: a config the device accepted, a calibration result kept, an edit saved without pushing."""
 CONTROLLER_SECTIONS = ("passive", "limits", "filters", "gait")
 """Config sections kept under `controller:` in the file."""
+LEG_LENGTH_RANGE_M = (0.3, 1.3)
+WALKING_SPEED_RANGE_M_S = (0.1, 2.5)
 
 
 def _setting(default: int | float, lo: float, hi: float, unit: str) -> Any:
@@ -86,6 +90,31 @@ class User:
 
 
 @dataclass(frozen=True)
+class PatientReference:
+    """How the patient walks, which chooses what their curves and metrics are measured against: the band of
+    `dataset` whose dimensionless speed v* = v / sqrt(g L) is nearest theirs (docs/reference.md), never a label."""
+
+    leg_length_m: float
+    """Leg length L (greater trochanter to floor), LEG_LENGTH_RANGE_M."""
+    walking_speed_m_s: float
+    """The patient's usual walking speed v, WALKING_SPEED_RANGE_M_S."""
+    dataset: str = DEFAULT_DATASET
+    """A data set of `pvitune.reference` whose file can be read here (`available_datasets()`)."""
+
+    @property
+    def dimensionless_speed(self) -> float:
+        return dimensionless_speed(self.walking_speed_m_s, self.leg_length_m)
+
+    @property
+    def choice(self) -> ReferenceChoice:
+        return choose_reference(self.dimensionless_speed, self.dataset)
+
+    def to_dict(self) -> dict[str, float | str]:
+        return {"leg_length_m": self.leg_length_m, "walking_speed_m_s": self.walking_speed_m_s,
+                "dataset": self.dataset}
+
+
+@dataclass(frozen=True)
 class DeviceSettings:
     id: str = DEFAULT_DEVICE_ID
     """The device this patient's prosthesis runs as (`[a-z0-9-]{1,32}`, the Zenoh key prefix)."""
@@ -124,6 +153,9 @@ class Profile:
     config: ControllerConfig
     """What the device runs: body mass, phase calibration, impedance curves, EMG calibration, controller settings."""
     device: DeviceSettings = DeviceSettings()
+    reference: PatientReference | None = None
+    """How the patient walks, choosing their reference (written under `user:`); None: not given, and the
+    dashboard uses the virtual patient's band or slow walking in the default data set."""
     steps: CalibrationSteps = CalibrationSteps()
     emg_info: dict[str, Any] = field(default_factory=dict)
     """Record of the EMG calibration (`date`, `quality`, ...), kept in the file beside it; the phase calibration
@@ -157,7 +189,8 @@ def to_document(profile: Profile) -> dict[str, Any]:
         "schema": CURRENT_SCHEMA,
         "revision": profile.revision,
         "user": {"id": profile.user.id, "display_name": profile.user.display_name,
-                 "body_mass_kg": cfg["body_mass_kg"]},
+                 "body_mass_kg": cfg["body_mass_kg"],
+                 **({"reference": profile.reference.to_dict()} if profile.reference is not None else {})},
         "device": {"id": profile.device.id, "endpoints": list(profile.device.endpoints),
                    "on_link_loss": profile.device.on_link_loss},
         "notes": profile.notes,

@@ -46,6 +46,10 @@ def summarize(profile: Profile, source: str | None = None) -> str:
         lines.append(f"  {name:<12}{text}")
 
     row("device", f"{profile.device.id} at {', '.join(profile.device.endpoints)}")
+    ref = profile.reference
+    row("reference", "not given (the dashboard uses the virtual patient's band, else slow walking)" if ref is None
+        else f"{ref.choice.label}: {ref.walking_speed_m_s:g} m/s with a {ref.leg_length_m:g} m leg, "
+             f"v* {ref.dimensionless_speed:.2f}")
     if cfg.phase is None:
         row("phase", "not calibrated (PVIC and PVI-HVC need it)")
     else:

@@ -13,15 +13,19 @@ from dataclasses import fields
 from typing import Any
 
 from ..control.config import ConfigError, ControllerConfig, config_from_dict
+from ..reference import DATASETS, DEFAULT_DATASET, REFERENCE_PATH_ENV, available_datasets
 from .errors import Problem, ProfileError
 from .migrations import migrate, original_path
 from .model import (
     CONTROLLER_SECTIONS,
     EVENTS,
+    LEG_LENGTH_RANGE_M,
     LINK_LOSS_POLICIES,
+    WALKING_SPEED_RANGE_M_S,
     CalibrationSteps,
     DeviceSettings,
     HistoryEntry,
+    PatientReference,
     Profile,
     User,
 )
@@ -131,13 +135,54 @@ def _user(r: _Reader, value: Any) -> User | None:
     d = r.mapping(value, "user")
     if d is None:
         return None
-    r.unknown(d, ("id", "display_name", "body_mass_kg"), "user")
+    r.unknown(d, ("id", "display_name", "body_mass_kg", "reference"), "user")
     uid = r.text(d, "id", "user", pattern=USER_ID,
                  rule="is not a user id: 1 to 32 of a-z, 0-9 and '-', starting with a letter or digit")
     name = r.text(d, "display_name", "user")
     if name is not None and not name.strip():
         r.add("user.display_name", "must not be blank")
     return User(uid, name) if uid is not None and name is not None else None
+
+
+REFERENCE_FIELDS = ("leg_length_m", "walking_speed_m_s", "dataset")
+
+
+def _reference(r: _Reader, user: Any) -> PatientReference | None:
+    """`user.reference`: leg length and walking speed (both, they make v*) and a data set readable here."""
+    path = "user.reference"
+    value = user.get("reference") if isinstance(user, dict) else None
+    if value is None:
+        return None
+    d = r.mapping(value, path)
+    if d is None:
+        return None
+    r.unknown(d, REFERENCE_FIELDS, path)
+    before = len(r.problems)
+    numbers = []
+    for key, (lo, hi) in (("leg_length_m", LEG_LENGTH_RANGE_M), ("walking_speed_m_s", WALKING_SPEED_RANGE_M_S)):
+        if key not in d:
+            r.add(f"{path}.{key}", "is required (leg length and walking speed together give the dimensionless "
+                                   "speed that chooses the reference band)")
+        numbers.append(r.number(d, key, path, lo, hi, default=math.nan))
+    name = r.text(d, "dataset", path, default=DEFAULT_DATASET)
+    if name is not None:
+        problem = dataset_problem(name)
+        if problem:
+            r.add(f"{path}.dataset", problem)
+    if len(r.problems) > before or name is None:
+        return None
+    return PatientReference(numbers[0], numbers[1], name)
+
+
+def dataset_problem(name: str) -> str | None:
+    """Why `name` cannot be a patient's reference data set here (unknown, or its file not readable), or None."""
+    here = available_datasets()
+    if name not in DATASETS:
+        return f"{name!r} is not a reference data set (known: {', '.join(DATASETS)}; readable here: {', '.join(here)})"
+    if name not in here:
+        return (f"{name} cannot be read here: pvitune does not ship it (no licence to redistribute); put "
+                f"{DATASETS[name].file} in a folder named by {REFERENCE_PATH_ENV} (readable here: {', '.join(here)})")
+    return None
 
 
 def endpoint_problem(endpoint: str) -> str | None:
@@ -305,6 +350,7 @@ def profile_from_document(doc: Any, source: str = "<document>", lines: LineMap |
     r.unknown(doc, TOP_LEVEL, "")
     revision = r.number(doc, "revision", "", 0, None, default=0, whole=True)
     user = _user(r, doc.get("user"))
+    reference = _reference(r, doc.get("user"))
     if user is not None and expected_id is not None and user.id != expected_id:
         r.add("user.id", f"is {user.id!r} but the file is {expected_id}.yaml; profiles are stored as <user id>.yaml")
     device = _device(r, doc.get("device"))
@@ -325,8 +371,9 @@ def profile_from_document(doc: Any, source: str = "<document>", lines: LineMap |
         raise ProfileError([Problem(p, m, lines.line(original_path(p, applied)))
                             for p, m in r.problems.items() if not _under_reported(p, r.problems)], source)
     assert user is not None and device is not None and config is not None and notes is not None
-    return Profile(user=user, config=config, device=device, steps=steps, emg_info=emg_info, notes=notes,
-                   history=history, revision=revision, migrated_from=applied[0].source if applied else None)
+    return Profile(user=user, config=config, device=device, reference=reference, steps=steps, emg_info=emg_info,
+                   notes=notes, history=history, revision=revision,
+                   migrated_from=applied[0].source if applied else None)
 
 
 def parse_profile(data: bytes | str, source: str = "<profile>", expected_id: str | None = None) -> Profile:

@@ -19,13 +19,12 @@ from typing_extensions import override
 
 from ...control.curves import PeriodicCurve
 from ...control.impedance import CURVE_NAMES, CURVE_UNITS
-from ...reference import TOE_OFF_PCT
 from ..curve_draft import CURVE_TITLES, DISPLAY_TICKS, VALUE_DECIMALS, CurveDraft, display_range, format_value
 from ..device_session import Frame
 from ..handles import set_value
 from ..layout import PanelContext
 from ..panel import Panel
-from ..preview import reference_band
+from ..patient_reference import ShownReference
 from ..scene_geometry import EDITOR_HEIGHT, EDITOR_WIDTH, pct_to_x, value_to_z, x_to_pct, z_to_value
 from ..style import DANGER, MUTED, RGB, esc
 from . import tune_tab
@@ -77,6 +76,7 @@ class CurveEditor(Panel):
     def __init__(self, ctx: PanelContext) -> None:
         self._server = ctx.server
         self._session = ctx.session
+        self._reference = ctx.shown_reference
         self._can_tune = ctx.access.can_tune
         self.sel = EditorSelection()
         scene, gui = ctx.server.scene, ctx.server.gui
@@ -125,6 +125,8 @@ class CurveEditor(Panel):
                             anchor="top-center", font_screen_scale=0.85)
         scene.add_label("/editor/xlabel", "gait % (0 = heel strike)", position=(w / 2, 0.0, -0.13),
                         anchor="top-center", font_screen_scale=0.85)
+        self._reference_label = scene.add_label("/editor/reference", "", position=(w / 2, 0.0, -0.2),
+                                                anchor="top-center", font_screen_scale=0.8)
         self._yticks = [scene.add_label(f"/editor/ytick/{i}", "", position=(-0.03, 0.0, z), anchor="center-right",
                                         font_screen_scale=0.85)
                         for i, z in enumerate(np.linspace(0.0, h, DISPLAY_TICKS))]
@@ -263,10 +265,11 @@ class CurveEditor(Panel):
         if draft is None:
             self._title.text = "Curve editor: waiting for the device's configuration…"
             return
-        key = self._key(draft, frame)
+        shown = self._reference(frame.status)
+        key = (*self._key(draft, frame), shown.choice)
         if key != self._charted:
             self._charted = key
-            self._draw_chart(draft, frame)
+            self._draw_chart(draft, shown)
         gait = (frame.latest or {}).get("gait_pct")
         if isinstance(gait, (int, float)) and math.isfinite(gait) and frame.streaming:
             x = pct_to_x(gait)
@@ -276,7 +279,7 @@ class CurveEditor(Panel):
         else:
             self._playhead.visible = False
 
-    def _draw_chart(self, draft: CurveDraft, frame: Frame) -> None:
+    def _draw_chart(self, draft: CurveDraft, shown: ShownReference) -> None:
         name = self.sel.curve
         pct, value = draft.curve(name)
         dev_pct, dev_value = draft.device_curves()[name]
@@ -296,11 +299,12 @@ class CurveEditor(Panel):
         for label, tick in zip(self._yticks, np.linspace(lo, hi, DISPLAY_TICKS)):
             label.text = f"{float(tick):g}"
         self._title.text = f"{CURVE_TITLES[name]} ({CURVE_UNITS[name]}) · drag a point, or type exact values →"
-        toe_off = TOE_OFF_PCT[reference_band(frame.status)]
+        toe_off = shown.toe_off_pct
         self._toe_off_line.position = (pct_to_x(toe_off), 0.0, 0.0)
         self._stance_label.position = (pct_to_x(toe_off) / 2, 0.0, EDITOR_HEIGHT - 0.01)
         self._swing_label.position = (pct_to_x((toe_off + 100.0) / 2), 0.0, EDITOR_HEIGHT - 0.01)
         self._stance_label.text = f"stance (to toe-off at {toe_off:g} %)"
+        self._reference_label.text = f"toe-off of the reference: {shown.name}"
 
     def _mirror_inputs(self, draft: CurveDraft, frame: Frame) -> None:
         """These assignments do not re-enter the callbacks (their event.client is None)."""

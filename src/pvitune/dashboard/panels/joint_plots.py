@@ -17,14 +17,15 @@ import numpy as np
 import viser.uplot as uplot
 from typing_extensions import override
 
-from ...reference import CITATION
+from ...reference import ReferenceChoice
 from ..curve_draft import Curves, curves_from_impedance
 from ..device_session import Frame
 from ..layout import PanelContext
 from ..live_data import GRID_PCT
 from ..panel import Panel
+from ..patient_reference import reference_label
 from ..plots import LinePlot, nice_range, series
-from ..preview import DEFAULT_STRIDE_S, expected_torque_per_kg, reference_band, reference_kinematics
+from ..preview import DEFAULT_STRIDE_S, expected_torque_per_kg, reference_kinematics
 from ..stride_summary import METRICS, before_after, change_text
 from ..style import (
     DANGER,
@@ -87,6 +88,7 @@ LEGEND = (swatch(MEASURED, "this stride") + swatch(MEASURED_LAST, "last stride")
 class JointPlots(Panel):
     def __init__(self, ctx: PanelContext) -> None:
         self._session = ctx.session
+        self._reference = ctx.shown_reference
         gui = ctx.server.gui
         with ctx.layout.ankle:
             self._caption = gui.add_html("")
@@ -107,12 +109,14 @@ class JointPlots(Panel):
         self._mode: str | None = None
         self._expected: tuple[np.ndarray, np.ndarray] = (np.full(GRID_PCT.size, np.nan),) * 2
 
-    def _expected_torques(self, frame: Frame, band: str, stride_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Device and draft expected torque on GRID_PCT, recomputed only when curves, band or stride time change."""
+    def _expected_torques(self, frame: Frame, choice: ReferenceChoice,
+                          stride_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Device and draft expected torque on GRID_PCT, recomputed only when curves, reference or stride time
+        change."""
         draft = self._session.draft
-        key = (frame.config_version, draft.revision if draft else None, band, stride_s)
+        key = (frame.config_version, draft.revision if draft else None, choice, stride_s)
         if key != self._expected_key and frame.config:
-            kin = reference_kinematics(band, stride_s)
+            kin = reference_kinematics(choice, stride_s)
             device = np.interp(GRID_PCT, kin.pct, expected_torque_per_kg(
                 curves_from_impedance(frame.config["impedance"]), kin))
             drafted = np.full(GRID_PCT.size, np.nan)
@@ -124,9 +128,9 @@ class JointPlots(Panel):
 
     @override
     def refresh(self, frame: Frame) -> None:
-        band = reference_band(frame.status)
+        shown = self._reference(frame.status)
         stride_s = stride_time(frame)
-        kin = reference_kinematics(band, stride_s)
+        kin = reference_kinematics(shown.choice, stride_s)
         mass = float((frame.config or {}).get("body_mass_kg") or math.nan)
         strides = list(frame.strides.strides)[-OLD_STRIDES:]
         old: list[dict[str, np.ndarray] | None] = [None] * (OLD_STRIDES - len(strides))
@@ -155,7 +159,7 @@ class JointPlots(Panel):
         ref_sd = np.interp(GRID_PCT, kin.pct, kin.ankle_sd_deg)
         self._angle.set_data(GRID_PCT, ref_angle, ref_angle + ref_sd, ref_angle - ref_sd, *limit(soft),
                              *traces("ankle_angle_deg"))
-        device, drafted = self._expected_torques(frame, band, stride_s)
+        device, drafted = self._expected_torques(frame, shown.choice, stride_s)
         self._torque.set_data(GRID_PCT, np.interp(GRID_PCT, kin.pct, kin.torque_nm_per_kg), device, drafted,
                               *limit(clamp), *traces("torque_nm", 1.0 / mass))
         self._power.set_data(GRID_PCT, np.interp(GRID_PCT, kin.pct, kin.power_w_per_kg), *traces("power_w", 1.0 / mass))
@@ -172,9 +176,9 @@ class JointPlots(Panel):
                f"Not walking: plots frozen (no heel strike for {_seconds(frame.strides.since_last_stride_s)}). They "
                "show the last strides walked.</div>" if frozen else "")
             + f"<div data-testid='joint-caption' style='padding:2px 4px;line-height:1.6'>{LEGEND}</div>"
-            f"<div style='padding:0 4px;color:{MUTED}'>Heel strike (0 %) to heel strike; reference "
-            f"<b>{esc(band)}</b> walking (<span title='{esc(CITATION)}'>Schwartz et al. 2008</span>); torque and "
-            "power per kg body mass; dorsiflexion up, plantarflexion down.</div>")
+            + reference_label(shown)
+            + f"<div style='padding:0 4px;color:{MUTED}'>Heel strike (0 %) to heel strike; torque and power per kg "
+            "body mass; dorsiflexion up, plantarflexion down.</div>")
         self._peaks.content = _peaks(strides[-1].curves if strides else None, mass, kin)
         self._versions.content = _versions_html(list(frame.strides.recent), mass)
 

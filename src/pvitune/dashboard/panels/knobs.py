@@ -14,6 +14,7 @@ import numpy as np
 import viser
 from typing_extensions import override
 
+from ...reference import ReferenceChoice
 from ...tuning.knobs import KNOBS, KnobSettings
 from ..curve_draft import Curves
 from ..device_session import Frame
@@ -21,7 +22,8 @@ from ..handles import set_value
 from ..knob_draft import KnobDraft
 from ..layout import PanelContext
 from ..panel import Panel
-from ..preview import expected_torque_per_kg, reference_band, reference_kinematics
+from ..patient_reference import reference_label
+from ..preview import expected_torque_per_kg, reference_kinematics
 from ..style import DANGER, MUTED, WARNING, box, esc
 from . import tune_tab
 
@@ -43,8 +45,8 @@ class Expected:
     rmse_nm_per_kg: float
 
 
-def expected(curves: Curves, band: str) -> Expected | None:
-    kin = reference_kinematics(band)
+def expected(curves: Curves, choice: ReferenceChoice) -> Expected | None:
+    kin = reference_kinematics(choice)
     tq = expected_torque_per_kg(curves, kin)
     if not np.all(np.isfinite(tq)):
         return None
@@ -67,6 +69,7 @@ def preview_text(before: Expected | None, after: Expected | None, gain: tuple[fl
 class KnobsPanel(Panel):
     def __init__(self, ctx: PanelContext, knobs: Callable[[], KnobDraft | None]) -> None:
         self._knobs = knobs
+        self._reference = ctx.shown_reference
         self._can_tune = ctx.access.can_tune
         gui = ctx.server.gui
         with ctx.layout.add_tab("Tune"), gui.add_folder("Knobs", order=tune_tab.KNOBS):
@@ -108,8 +111,8 @@ class KnobsPanel(Panel):
             self._basis.content = f"<span style='color:{MUTED}'>Waiting for the device's configuration…</span>"
             return
         knobs.sync()
-        band = reference_band(frame.status)
-        key = (knobs.revision, band, self._problem)
+        shown = self._reference(frame.status)
+        key = (knobs.revision, shown, self._problem)
         if key == self._drawn:
             return
         self._drawn = key
@@ -125,9 +128,9 @@ class KnobsPanel(Panel):
         self._basis.content = (f"<div style='color:{MUTED};padding:0 2px' data-testid='knob-basis'>Device "
                                f"v{knobs.draft.device_version} runs: <b style='color:inherit'>{runs}</b>, relative "
                                f"to {esc(knobs.base_origin)}.</div>")
-        self._preview.content = self._preview_html(knobs, band)
+        self._preview.content = self._preview_html(knobs, shown.choice) + reference_label(shown, "knob-reference")
 
-    def _preview_html(self, knobs: KnobDraft, band: str) -> str:
+    def _preview_html(self, knobs: KnobDraft, choice: ReferenceChoice) -> str:
         problem = self._problem
         if problem is not None and problem[1] == knobs.revision:
             return box(f"<b style='color:{DANGER}'>✘ Not applied:</b> {esc(problem[0])}", "#fff5f5", "#ffc9c9",
@@ -139,9 +142,10 @@ class KnobsPanel(Panel):
         if not knobs.pending:
             return box(f"<span style='color:{MUTED}'>Move a knob to preview its effect; nothing is sent until you "
                        "push.</span>", "#f8f9fa", "#dee2e6", "knob-preview")
-        ekey = (knobs.revision, band)
+        ekey = (knobs.revision, choice)
         if self._expected is None or self._expected[0] != ekey:
-            self._expected = (ekey, expected(knobs.draft.device_curves(), band), expected(knobs.draft.curves, band))
+            self._expected = (ekey, expected(knobs.draft.device_curves(), choice),
+                              expected(knobs.draft.curves, choice))
         effect = preview_text(self._expected[1], self._expected[2],
                               (knobs.device_settings.hvc_gain, knobs.settings.hvc_gain))
         return box(f"<b>Not pushed yet: {esc(knobs.change())}</b>"

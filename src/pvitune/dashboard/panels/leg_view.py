@@ -15,11 +15,12 @@ from typing_extensions import override
 from ..device_session import Frame
 from ..layout import PanelContext
 from ..panel import Panel
-from ..preview import reference_band, reference_kinematics
+from ..preview import reference_kinematics
 from ..scene_geometry import KNEE, SHANK_LENGTH, pitch_wxyz
 from ..style import RGB, fmt
 from ..vocabulary import mode_label
 
+TITLE = "Prosthesis, side view (walking →)"
 FOOT_LENGTH, FOOT_HEIGHT, FOOT_WIDTH = 0.36, 0.07, 0.12
 HEEL_BEHIND_ANKLE = 0.07
 
@@ -36,6 +37,7 @@ FLAT: _Shadows = {"cast_shadow": False, "receive_shadow": False}
 class LegView(Panel):
     def __init__(self, ctx: PanelContext) -> None:
         scene = ctx.server.scene
+        self._reference = ctx.shown_reference
         self._knee = scene.add_frame("/leg", show_axes=False, position=KNEE)
         scene.add_icosphere("/leg/knee", radius=0.06, color=RGB["shank"], **FLAT)
         scene.add_box("/leg/socket", color=(206, 212, 218), dimensions=(0.15, 0.15, 0.2), position=(0, 0, -0.04),
@@ -52,11 +54,15 @@ class LegView(Panel):
                       dimensions=(FOOT_LENGTH, FOOT_WIDTH * 0.9, FOOT_HEIGHT), position=foot_centre, **FLAT)
         self._label = scene.add_label("/leg_label", "", position=(KNEE[0] + 0.5, 0.0, KNEE[2] - 0.25),
                                       anchor="center-left", font_screen_scale=1.0)
-        self._title = scene.add_label("/leg_title", "Prosthesis, side view (walking →)",
-                                      position=(KNEE[0], 0.0, KNEE[2] + 0.15), anchor="bottom-center")
+        self._title = scene.add_label("/leg_title", TITLE, position=(KNEE[0], 0.0, KNEE[2] + 0.15),
+                                      anchor="bottom-center")
 
     @override
     def refresh_scene(self, frame: Frame) -> None:
+        shown = self._reference(frame.status)
+        title = f"{TITLE}\ngrey foot: able-bodied, {shown.name}"
+        if self._title.text != title:
+            self._title.text = title
         s = frame.latest
         if s is None:
             self._label.text = "waiting for telemetry…"
@@ -71,7 +77,7 @@ class LegView(Panel):
             self._ankle.wxyz = pitch_wxyz(ankle)
         gait = _num(s.get("gait_pct"))
         if math.isfinite(gait):
-            kin = reference_kinematics(reference_band(frame.status))
+            kin = reference_kinematics(shown.choice)
             self._ghost.visible = True
             self._ghost.wxyz = pitch_wxyz(float(np.interp(gait, kin.pct, kin.ankle_deg)))
         else:

@@ -1,5 +1,6 @@
 """The Profiles tab: the active patient (calibrations, whether the device runs their config, unsaved changes, the
-last pushes), save, apply to the device in one push, and open / create / duplicate profiles of the directory.
+last pushes), save, apply to the device in one push, the patient's walking that chooses their reference, and
+open / create / duplicate profiles of the directory.
 
 A save another dashboard got in first is refused, never overwritten: the box turns red and offers "Reload and
 reapply" (their file, with this dashboard's pending changes replayed on top) or "Drop my changes".
@@ -15,18 +16,21 @@ from collections.abc import Callable
 import viser
 from typing_extensions import override
 
-from ...profiles import Profile
+from ...profiles import PatientReference, Profile
+from ...reference import DEFAULT_DATASET, available_datasets, choose_reference, dimensionless_speed
 from ...result import Result
 from ..device_session import Frame
 from ..handles import set_value
 from ..layout import PanelContext
 from ..panel import Panel
+from ..patient_reference import ShownReference, profile_source, reference_label
 from ..profile_keeper import ProfileKeeper
 from ..still_true import StillTrue
 from ..style import DANGER, MUTED, OK, WARNING, badge, box, esc
 
 HISTORY_SHOWN = 6
 NO_PROFILES = "(no profiles in this folder yet)"
+USE_REFERENCE, REMOVE_REFERENCE = "Use for this patient", "Remove"
 
 
 class ProfilesPanel(Panel):
@@ -43,6 +47,17 @@ class ProfilesPanel(Panel):
             self._apply = gui.add_button("Apply profile to device (one push)", color="green", icon=viser.Icon.SEND)
             self._outcome = gui.add_html("")
             self._history = gui.add_html("")
+            with gui.add_folder("Reference walking (how the patient walks)", expand_by_default=True):
+                # No min/max: the profile's check refuses a bad value with a reason instead of a silent clamp.
+                self._leg = gui.add_number("Leg length (m)", 0.90, step=0.01,
+                                           hint="Greater trochanter to floor, 0.3 to 1.3 m")
+                self._walk_speed = gui.add_number("Walking speed (m/s)", 0.80, step=0.05,
+                                                  hint="The patient's usual walking speed, 0.1 to 2.5 m/s")
+                datasets = available_datasets()
+                self._dataset = gui.add_dropdown("Data set", datasets, initial_value=DEFAULT_DATASET,
+                                                 hint="The able-bodied data the curves and metrics are compared with")
+                self._reference_choice = gui.add_html("")
+                self._reference_ops = gui.add_button_group("Reference", (USE_REFERENCE, REMOVE_REFERENCE))
             with gui.add_folder("Open a profile", expand_by_default=True):
                 self._pick = gui.add_dropdown("Profile", (NO_PROFILES,))
                 self._open = gui.add_button_group("Open", ("Load", "Refresh list"))
@@ -63,6 +78,8 @@ class ProfilesPanel(Panel):
         self._create.on_click(lambda _e: self._do(lambda: self.keeper.create(
             self._new_id.value, self._new_name.value, float(self._new_mass.value))))
         self._duplicate.on_click(lambda _e: self._do(lambda: self.keeper.duplicate(self._dup_id.value)))
+        self._reference_ops.on_click(lambda e: self._do(lambda: self.keeper.set_reference(
+            self.typed_reference() if e.target.value == USE_REFERENCE else None)))
         self._busy = threading.Lock()
         self._labels: dict[str, str] = {}
         """Dropdown label -> profile id, as last listed (by the refresh)."""
@@ -77,6 +94,13 @@ class ProfilesPanel(Panel):
         device and the profile)."""
         self._outcome_still = StillTrue()
         self._drawn: tuple[object, ...] | None = None
+        self._reference_for: tuple[object, ...] | None = None
+        """The profile (id, keeper revision) whose reference the fields were last filled from."""
+        self._choice_drawn: tuple[object, ...] | None = None
+
+    def typed_reference(self) -> PatientReference:
+        """The reference fields as typed (checked when it goes into the profile)."""
+        return PatientReference(float(self._leg.value), float(self._walk_speed.value), str(self._dataset.value))
 
     # ------------------------------------------------------------------ actions (viser's callback threads)
     def _do(self, action: Callable[[], Result]) -> None:
@@ -173,6 +197,7 @@ class ProfilesPanel(Panel):
         if self._relist or self._drawn is None or key[0] != self._drawn[0]:
             self._relist = False
             self._list_profiles()  # a save or create changed what the folder holds
+        self._refresh_reference(active)
         if key == self._drawn:
             return
         self._drawn = key
@@ -189,6 +214,45 @@ class ProfilesPanel(Panel):
         self._apply.label = ("Apply anyway: overwrite the device's tuning" if self._confirm_apply else
                              "Apply profile to device (one push)")
         self._duplicate.disabled = profile is None
+
+
+    def _refresh_reference(self, profile: Profile | None) -> None:
+        """The fields follow the profile when it is loaded or changed; under them, what they would choose."""
+        whose = (profile.user.id if profile else None, self.keeper.revision)
+        if whose != self._reference_for:
+            self._reference_for = whose
+            ref = profile.reference if profile is not None else None
+            if ref is not None:
+                set_value(self._leg, ref.leg_length_m)
+                set_value(self._walk_speed, ref.walking_speed_m_s)
+                if ref.dataset in self._dataset.options:
+                    set_value(self._dataset, ref.dataset)
+            self._reference_ops.disabled = profile is None
+        typed = (self._leg.value, self._walk_speed.value, self._dataset.value, whose)
+        if typed != self._choice_drawn:
+            self._choice_drawn = typed
+            self._reference_choice.content = _choice_html(float(self._leg.value), float(self._walk_speed.value),
+                                                          str(self._dataset.value), profile)
+
+
+def _choice_html(leg: float, speed: float, dataset_name: str, profile: Profile | None) -> str:
+    """"v* 0.27 → schwartz2008 Slow (children, v* 0.29)" for the typed values, and what the profile holds."""
+    try:
+        v_star = dimensionless_speed(speed, leg)
+        choice = choose_reference(v_star, dataset_name)
+        typed = (f"<span data-testid='reference-choice'>{speed:.2f} m/s, leg {leg:.2f} m: "
+                 f"<b>v* {v_star:.2f} → {esc(choice.label)}</b></span>")
+    except (ValueError, ZeroDivisionError):  # a leg length of 0 or less
+        typed = f"<span style='color:{WARNING}'>Type a leg length and a walking speed.</span>"
+    if profile is None:
+        held = f"<span style='color:{MUTED}'>Load a profile to keep a reference in it.</span>"
+    elif profile.reference is None:
+        held = (f"<span style='color:{MUTED}'>The profile has none: the plots use the virtual patient's band, "
+                "else slow walking.</span>")
+    else:
+        held = reference_label(ShownReference(profile.reference.choice, profile_source(profile.reference), True),
+                               "profile-reference")
+    return box(f"{typed}<br>{held}", "#f8f9fa", "#dee2e6", "reference-fields")
 
 
 def _short(text: str, limit: int = 70) -> str:

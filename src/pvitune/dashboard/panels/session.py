@@ -56,7 +56,8 @@ def _metric_lines(trial: Trial) -> str:
             ("Ankle torque vs able-bodied", f"{fmt(m.torque_rmse_nm_per_kg, 2, ' Nm/kg')} RMS"),
             ("Peak plantarflexion", fmt(m.peak_plantarflexion_deg, 1, "°")),
             ("Peak push-off torque", fmt(m.peak_torque_nm_per_kg, 2, " Nm/kg")),
-            ("Peak power", fmt(m.peak_power_w_per_kg, 2, " W/kg"))]
+            ("Peak power", fmt(m.peak_power_w_per_kg, 2, " W/kg")),
+            ("Reference", f"reference: {trial.analysis.reference.label}")]
     cells = "".join(f"<span style='color:{MUTED}'>{esc(k)}</span><span data-metric='{esc(k)}'>{esc(v)}</span>"
                     for k, v in rows)
     return f"<div style='display:grid;grid-template-columns:max-content auto;gap:0 10px'>{cells}</div>"
@@ -106,7 +107,7 @@ def comparison_html(c: Comparison) -> str:
                    "between them.</div>")
     legend = (swatch(FIRST, f"trial {c.first.number}", band=FIRST_BAND)
               + swatch(SECOND, f"trial {c.second.number}", band=SECOND_BAND)
-              + swatch(REFERENCE, f"able-bodied ({c.band})", dashed=True))
+              + swatch(REFERENCE, f"able-bodied ({c.choice.label})", dashed=True))
     return (f"<div data-testid='session-compare'><div><b>{esc(c.first.label)}</b> "
             f"<span style='color:{MUTED}'>against</span> <b>{esc(c.second.label)}</b></div>{table}{changes}"
             f"<div style='margin-top:4px'>{legend}</div><div style='color:{MUTED}'>Mean ± 1 SD over the strides "
@@ -118,6 +119,7 @@ class SessionPanel(Panel):
         if ctx.trials is None:
             raise ValueError("the Session tab needs DashboardApp(..., trials=SessionTrials(...))")
         self.trials: SessionTrials = ctx.trials
+        self._reference = ctx.shown_reference
         self._can = ctx.access.can_tune
         gui = ctx.server.gui
         with ctx.layout.add_tab("Session", viser.Icon.CLIPBOARD_LIST):
@@ -184,7 +186,8 @@ class SessionPanel(Panel):
     def start(self) -> Result:
         if not self._can:
             return Result.refused(VIEWER_LINE)
-        result = self.trials.start(self._name.value)
+        shown = self._reference(None)
+        result = self.trials.start(self._name.value, shown.choice if shown.from_profile else None)
         self._notice = None if result.ok else result
         if result.ok:
             self._typed = False

@@ -27,7 +27,7 @@ from ..handles import set_value
 from ..knob_draft import KnobDraft
 from ..layout import PanelContext
 from ..panel import Panel
-from ..preview import reference_band
+from ..patient_reference import ShownReference, reference_label
 from ..style import DANGER, MUTED, OK, WARNING, box, esc
 from ..walk_buffer import WalkBuffer
 from . import tune_tab
@@ -45,20 +45,25 @@ class SuggestionsPanel(Panel):
     def __init__(self, ctx: PanelContext, knobs: Callable[[], KnobDraft | None], pusher: ConfigPusher,
                  push_knobs: PushKnobs) -> None:
         self._knobs, self._pusher, self._push_knobs = knobs, pusher, push_knobs
+        self._reference = ctx.shown_reference
+        self.shown: ShownReference = ctx.shown_reference(None)
+        """The reference the strides are measured against (set every poll)."""
         self._can_tune = ctx.access.can_tune
         self.buffer = WalkBuffer()
         self.assist: Assist | None = None
         gui = ctx.server.gui
         with ctx.layout.add_tab("Tune"), gui.add_folder("Suggestions", order=tune_tab.SUGGESTIONS):
-            self._goal = gui.add_dropdown("Aim", tuple(GOAL_LABELS), hint="What the suggestion should improve")
-            self._strides = gui.add_number("Strides to use", DEFAULT_STRIDES, min=MIN_STRIDES, max=MAX_STRIDES,
-                                           step=1, hint="The last strides walked on the current settings")
+            # The button, the suggestion and its answer first, the options under them: the card stays in view
+            # at 1180x820 (docs/tuning-dashboard.md).
             self._suggest = gui.add_button("Suggest a change", icon=viser.Icon.BULB, disabled=not self._can_tune)
             self._card = gui.add_html("")
             self._answer = gui.add_button_group("Your answer", (ACCEPT, EDIT, REJECT), visible=False)
             self._check = gui.add_html("")
             self._revert = gui.add_button("Revert (one push)", color="red", icon=viser.Icon.ARROW_BACK_UP,
                                           visible=False)
+            self._goal = gui.add_dropdown("Aim", tuple(GOAL_LABELS), hint="What the suggestion should improve")
+            self._strides = gui.add_number("Strides to use", DEFAULT_STRIDES, min=MIN_STRIDES, max=MAX_STRIDES,
+                                           step=1, hint="The last strides walked on the current settings")
         self._goal.on_update(self._on_goal)
         self._strides.on_update(self._on_strides)
         self._suggest.on_click(self._on_suggest)
@@ -148,7 +153,8 @@ class SuggestionsPanel(Panel):
             return
         knobs.sync()
         mass = (frame.config or {}).get("body_mass_kg")
-        self._meta = {"body_mass_kg": mass, "band": reference_band(frame.status)}
+        self.shown = self._reference(frame.status)
+        self._meta = meta_of(mass, self.shown)
         if self.assist is None:
             self.assist = Assist(knobs.base, knobs.device_settings)
         push = self._pusher.last
@@ -180,7 +186,8 @@ class SuggestionsPanel(Panel):
         version = knobs.draft.device_version
         walked = self.buffer.strides_on(version, mode)
         busy = self._pusher.busy
-        key = (assist.revision, self._busy, self._note, walked, busy, mode, frame.connected)
+        shown = self.shown
+        key = (assist.revision, self._busy, self._note, walked, busy, mode, frame.connected, shown)
         if key == self._drawn:
             return
         self._drawn = key
@@ -192,12 +199,13 @@ class SuggestionsPanel(Panel):
                                f"Suggest a change ({min(walked, assist.strides)} of {assist.strides} strides)")
         self._answer.visible = s is not None and self._can_tune
         self._answer.disabled = busy
-        self._card.content = (_suggestion_html(s) if s is not None else
+        self._card.content = (_suggestion_html(s, shown) if s is not None else
                               box(f"<span style='color:{WARNING}'>{esc(assist.message)}</span>", "#fff9db",
                                   "#ffe066", "suggestion") if assist.message else
                               box(f"<span style='color:{MUTED}'>Walk {assist.strides} strides in "
                                   f"{esc(MODE_NAMES.get(mode or '', mode or 'PVIC'))} on the current settings, then "
-                                  "Suggest. Nothing is sent to the device until you accept.</span>", "#f8f9fa",
+                                  "Suggest (aim and strides below). Nothing is sent to the device until you accept."
+                                  f"</span>{reference_label(shown, 'suggestion-reference')}", "#f8f9fa",
                                   "#dee2e6", "suggestion"))
         if self._note:
             self._card.content += f"<div style='color:{MUTED};padding:2px' data-testid='suggestion-note'>" \
@@ -211,7 +219,13 @@ class SuggestionsPanel(Panel):
             self._revert.label = f"Revert {verdict.change} (one push)"
 
 
-def _suggestion_html(s: Suggestion) -> str:
+def meta_of(mass: object, shown: ShownReference) -> dict[str, Any]:
+    """The walk's recording metadata: what the assistant measures it against (`analysis.reference_of` reads
+    `reference`)."""
+    return {"body_mass_kg": mass, "band": shown.choice.band, "reference": shown.choice.to_dict()}
+
+
+def _suggestion_html(s: Suggestion, shown: ShownReference) -> str:
     if not s.worthwhile or s.proposed == s.current:
         head = (f"<b>No change is expected to help</b> more than the stride-to-stride noise "
                 f"({esc(MODE_NAMES.get(s.mode, s.mode))}). Keep walking, or pick another aim."
@@ -227,7 +241,7 @@ def _suggestion_html(s: Suggestion) -> str:
                f"<span style='color:{MUTED}'>({learnt})</span></div>"
                "<table style='width:100%;border-collapse:collapse;margin-top:3px'>"
                f"<tr style='color:{MUTED}'><td>predicted</td><td>now</td><td>after</td><td>sure</td></tr>{rows}"
-               "</table>", "#e7f5ff", "#a5d8ff", "suggestion")
+               f"</table>{reference_label(shown, 'suggestion-reference')}", "#e7f5ff", "#a5d8ff", "suggestion")
 
 
 def _row(key: str, now: float, after: float, sd: float, confidence: float) -> str:

@@ -75,10 +75,12 @@ class TuningControls(Panel):
 
     def _on_history(self, event: viser.GuiEvent) -> None:
         value = event.target.value
+        knobs = self.knobs
+        if "Revert" in value and knobs is not None:
+            self._draft_op(lambda _draft: knobs.revert())  # the curves and the HVC gain, one undo step
+            return
         self._draft_op(CurveDraft.undo if "Undo" in value else CurveDraft.redo if "Redo" in value
                        else CurveDraft.revert)
-        if "Revert" in value and self.knobs is not None and self._access.can_tune:
-            self.knobs.revert()  # also the HVC gain, which is no curve
 
     # ------------------------------------------------------------------ actions (callbacks, tests)
     def push(self) -> None:

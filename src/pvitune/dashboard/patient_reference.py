@@ -1,0 +1,67 @@
+"""Which able-bodied reference the live plots show, and the short label that says so on each of them.
+
+The loaded profile's choice when it has one (`Profile.reference`: the band of its data set nearest the patient's
+dimensionless speed); else the virtual patient's speed band in the default data set; else slow walking, the band
+nearest the paper's 0.8 m/s. Cheap (no I/O), so the refresh thread calls it every frame.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from ..profiles import PatientReference, Profile
+from ..reference import DEFAULT_DATASET, SPEED_BANDS, ReferenceChoice, dataset
+from .style import MUTED, esc
+
+DEFAULT_BAND = "Slow"
+"""The reference closest to the paper's 0.8 m/s treadmill walking."""
+_AUTHOR_YEAR = re.compile(r"^([a-z]+)(\d{4})$")
+
+
+@dataclass(frozen=True)
+class ShownReference:
+    choice: ReferenceChoice
+    source: str
+    """Where the choice comes from, in a few words ("from the profile, v* 0.27")."""
+    from_profile: bool = False
+
+    @property
+    def name(self) -> str:
+        """"Schwartz 2008 (children), Slow"."""
+        d = dataset(self.choice.dataset)
+        m = _AUTHOR_YEAR.match(d.name)
+        title = f"{m.group(1).title()} {m.group(2)}" if m else d.name
+        return f"{title} ({d.population}), {self.choice.band}"
+
+    @property
+    def label(self) -> str:
+        """The line every plot shows: "reference: Schwartz 2008 (children), Slow (from the profile, v* 0.27)"."""
+        return f"reference: {self.name} ({self.source})"
+
+    @property
+    def toe_off_pct(self) -> float:
+        return dataset(self.choice.dataset).bands[self.choice.band].toe_off_pct
+
+
+def profile_source(ref: PatientReference) -> str:
+    return f"from the profile, v* {ref.dimensionless_speed:.2f}"
+
+
+def shown_reference(profile: Profile | None, status: Mapping[str, Any] | None) -> ShownReference:
+    """The reference of the loaded profile, else of the virtual patient's band, else slow walking."""
+    if profile is not None and profile.reference is not None:
+        return ShownReference(profile.reference.choice, profile_source(profile.reference), from_profile=True)
+    speed = ((status or {}).get("sim") or {}).get("speed")
+    if speed in SPEED_BANDS:
+        return ShownReference(ReferenceChoice(DEFAULT_DATASET, speed), "the virtual patient's band")
+    return ShownReference(ReferenceChoice(DEFAULT_DATASET, DEFAULT_BAND), "default: no walking speed in the profile")
+
+
+def reference_label(shown: ShownReference, testid: str = "reference-label") -> str:
+    """The short visible line naming the reference a plot shows (the band's v* and the citation on hover)."""
+    title = f"{shown.choice.label}. {dataset(shown.choice.dataset).citation}"
+    return (f"<div data-testid='{testid}' style='padding:0 4px;color:{MUTED}' title='{esc(title)}'>"
+            f"{esc(shown.label)}</div>")
