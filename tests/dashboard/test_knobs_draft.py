@@ -121,3 +121,57 @@ def test_the_hvc_gain_scales_the_emg_calibration_and_is_pushed_with_the_curves(t
     assert emg["mva_ta"] == pytest.approx(config["emg"]["mva_ta"] / 1.25)
     k.revert()
     assert not k.pending and k.emg_partial() == {}
+
+
+def test_the_hvc_gain_is_on_the_undo_list_like_the_curve_knobs(tmp_path: Path):
+    config = config_dict(load_profile(example_profile_copy(tmp_path)))
+    draft = CurveDraft(config, 1)
+    k = KnobDraft(draft)
+    for gain in (1.1, 1.2, 1.25):  # one slider gesture: one undo step
+        assert k.set("hvc_gain", gain) is None
+    assert k.set("push_off_strength_pct", 110.0) is None
+    assert k.change() == "push-off +10 %, HVC gain x1.25"
+
+    def step(op) -> str:
+        op()
+        k.sync()
+        return k.change() if k.pending else "no change"
+
+    assert step(draft.undo) == "HVC gain x1.25"
+    assert step(draft.undo) == "no change" and k.emg_partial() == {} and not draft.can_undo
+    assert step(draft.redo) == "HVC gain x1.25" and k.emg_partial()["emg"]["mva_gas"] == pytest.approx(
+        config["emg"]["mva_gas"] / 1.25)
+    assert step(draft.redo) == "push-off +10 %, HVC gain x1.25"
+    assert step(k.revert) == "no change"  # curves and gain, one undo step
+    assert step(draft.undo) == "push-off +10 %, HVC gain x1.25"
+
+
+def test_undo_after_an_hvc_gain_push_offers_the_gain_before_it(tmp_path: Path):
+    config = config_dict(load_profile(example_profile_copy(tmp_path)))
+    draft = CurveDraft(config, 1)
+    k = KnobDraft(draft)
+    k.set("hvc_gain", 1.2)
+    draft.pushed(2, merge(draft.device_config, k.emg_partial()))
+    k.sync()
+    assert not k.pending and k.device_settings.hvc_gain == pytest.approx(1.2)
+    draft.undo()
+    k.sync()
+    assert k.pending and k.settings.hvc_gain == 1.0  # undo offers the gain before the push, as for a curve
+    assert k.emg_partial()["emg"]["mva_gas"] == pytest.approx(config["emg"]["mva_gas"])
+    k.revert()
+    assert not k.pending
+
+
+def test_a_colleague_s_gain_change_is_followed_by_the_steps_that_held_the_device_s_gain(tmp_path: Path):
+    config = config_dict(load_profile(example_profile_copy(tmp_path)))
+    draft = CurveDraft(config, 1)
+    k = KnobDraft(draft)
+    k.set("push_off_strength_pct", 110.0)  # our curve change, the gain left as the device runs it
+    colleague = merge(config, {"emg": {"mva_gas": config["emg"]["mva_gas"] / 1.5,
+                                       "mva_ta": config["emg"]["mva_ta"] / 1.5}})
+    draft.device_changed(colleague, 2)  # someone else pushed a gain
+    k.sync()
+    assert k.device_settings.hvc_gain == pytest.approx(1.5) and k.change() == "push-off +10 %"
+    draft.undo()
+    k.sync()
+    assert not k.pending and k.settings.hvc_gain == pytest.approx(1.5)  # undo never reverts their change
