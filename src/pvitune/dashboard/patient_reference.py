@@ -60,8 +60,10 @@ def shown_reference(profile: Profile | None, status: Mapping[str, Any] | None) -
     return ShownReference(ReferenceChoice(DEFAULT_DATASET, DEFAULT_BAND), "default: no walking speed in the profile")
 
 
-def reference_label(shown: ShownReference, testid: str = "reference-label") -> str:
-    """The short visible line naming the reference a plot shows (the band's v* and the citation on hover)."""
-    title = f"{shown.choice.label}. {dataset(shown.choice.dataset).citation}"
+def reference_label(shown: ShownReference, testid: str = "reference-label", short: bool = False) -> str:
+    """The short visible line naming the reference a plot shows (the band's v* and the citation on hover);
+    `short`: without where the choice comes from (then on hover too), where a line counts."""
+    title = f"{shown.choice.label}, {shown.source}. {dataset(shown.choice.dataset).citation}"
+    text = f"reference: {shown.name}" if short else shown.label
     return (f"<div data-testid='{testid}' style='padding:0 4px;color:{MUTED}' title='{esc(title)}'>"
-            f"{esc(shown.label)}</div>")
+            f"{esc(text)}</div>")

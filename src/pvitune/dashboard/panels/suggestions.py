@@ -241,7 +241,8 @@ def _suggestion_html(s: Suggestion, shown: ShownReference) -> str:
                f"<span style='color:{MUTED}'>({learnt})</span></div>"
                "<table style='width:100%;border-collapse:collapse;margin-top:3px'>"
                f"<tr style='color:{MUTED}'><td>predicted</td><td>now</td><td>after</td><td>sure</td></tr>{rows}"
-               f"</table>{reference_label(shown, 'suggestion-reference')}", "#e7f5ff", "#a5d8ff", "suggestion")
+               f"</table>{reference_label(shown, 'suggestion-reference', short=True)}", "#e7f5ff", "#a5d8ff",
+               "suggestion")
 
 
 def _row(key: str, now: float, after: float, sd: float, confidence: float) -> str:

@@ -1,0 +1,79 @@
+"""On a 1180x820 screen (the smallest the dashboard is laid out for), the reference label is visible in the Ankle
+column, and a suggestion's Accept button is inside the viewport without scrolling (the Suggestions section comes
+first in the Tune tab). Short: 5 strides in PVIC on the shared demo; nothing is accepted."""
+
+from __future__ import annotations
+
+import pytest
+
+from pvitune.link import DeviceClient
+
+from ..common import Demo, dismiss_webgl_notice, input_for, snapshot, wait_for
+
+SMALL = {"width": 1180, "height": 820}
+WAIT_S = 20.0
+
+
+def press(locator) -> None:
+    """A click without a pointer (viser's WebGL notice or the pinned header may lie over a control)."""
+    locator.dispatch_event("click")
+
+
+def set_strides(page, n: int) -> None:
+    box = input_for(page, "Strides to use")
+    box.fill(str(n))
+    box.press("Tab")
+
+
+def inside(box: dict | None, viewport: dict) -> bool:
+    return box is not None and box["x"] >= 0 and box["y"] >= 0 and box["x"] + box["width"] <= viewport["width"] \
+        and box["y"] + box["height"] <= viewport["height"]
+
+
+@pytest.mark.timeout(150)
+def test_the_reference_label_and_a_suggestion_s_accept_are_in_view_at_1180x820(browser, demo: Demo):
+    client = DeviceClient([demo.endpoint], demo.device_id, wait=10.0)
+    page = browser.new_page(viewport=SMALL)
+    try:
+        page.goto(demo.url)
+        page.locator("[data-testid=status-strip][data-connected='1']").wait_for(timeout=60000)
+        dismiss_webgl_notice(page)
+        label = page.locator("[data-testid=reference-label]").first
+        label.wait_for(timeout=20000)
+        assert label.inner_text().startswith("reference: Schwartz 2008 (children), Slow")
+        assert label.is_visible() and inside(label.bounding_box(), SMALL)
+
+        press(page.get_by_role("button", name="PVIC", exact=True))
+        wait_for(lambda: client.status().get("mode") == "pvic", WAIT_S, "PVIC")
+        version = client.config()["version"]
+        set_strides(page, 5)
+        button = page.locator("button", has_text="Suggest a change")
+        wait_for(lambda: "(5 of 5" in button.inner_text(), 40, f"5 strides in PVIC ({button.inner_text()!r})")
+        accept = page.locator("button", has_text="Accept & push")
+
+        def suggested() -> bool:
+            """Suggest; the button counts the stride the mode changed in, the assistant may not yet."""
+            if not button.is_disabled():
+                press(button)
+            page.wait_for_timeout(1500)
+            return accept.is_visible()
+
+        card = page.locator("[data-testid=suggestion]").first
+        wait_for(suggested, 40, "a suggestion")
+        page.wait_for_timeout(500)  # the card's HTML above it settles
+        snapshot(page, "reference_suggestion_1180.png")
+        assert "reference: Schwartz 2008" in card.inner_text()
+        assert inside(accept.bounding_box(), SMALL), accept.bounding_box()
+        assert inside(card.bounding_box(), SMALL), card.bounding_box()  # the change and its predictions too
+        press(page.locator("button", has_text="Reject"))
+        assert client.config()["version"] == version  # shown, never pushed
+    except Exception:
+        snapshot(page, "reference_failure.png")
+        raise
+    finally:
+        try:  # leave the shared demo as other tests expect it
+            set_strides(page, 15)
+            press(page.get_by_role("button", name="Passive", exact=True))
+        finally:
+            page.close()
+            client.close()
