@@ -274,3 +274,22 @@ def clinic_keystore(root: Path, device: str, people: list[tuple[str, str]], revo
     for name in revoked:
         store.revoke(name)
     return store.folder, store.export(device, root / device).folder
+
+
+class FirstReplyLost:
+    """The dashboard's client on a link that loses the reply to the first `set_config` (the device did apply it)."""
+
+    def __init__(self, client) -> None:  # type: ignore[no-untyped-def]
+        self._client, self.sent = client, []
+
+    def command(self, name, payload=None, timeout=None, request_id=None):  # type: ignore[no-untyped-def]
+        reply = self._client.command(name, payload, timeout, request_id)
+        self.sent.append((name, request_id))
+        if name == "set_config" and len(self.sent) == 1:
+            from pvitune.link import NoReply
+
+            raise NoReply("set_config: no reply (the test's link lost it)")
+        return reply
+
+    def __getattr__(self, attr):  # type: ignore[no-untyped-def]
+        return getattr(self._client, attr)

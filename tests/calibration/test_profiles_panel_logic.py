@@ -9,10 +9,9 @@ from dataclasses import replace
 import pytest
 
 from pvitune.dashboard.profile_keeper import ProfileKeeper
-from pvitune.link import NoReply
 from pvitune.profiles import CocontractionSteps, load_profile
 
-from ..common import Dashboard, wait_for
+from ..common import Dashboard, FirstReplyLost, wait_for
 
 
 def test_create_apply_and_history(dashboard: Dashboard):
@@ -104,28 +103,11 @@ def test_create_refuses_bad_input_naming_the_field(profiles_dir, user_id, proble
     assert not outcome.ok and problem in outcome.message + " ".join(outcome.fields)
 
 
-class _FirstReplyLost:
-    """The dashboard's client on a link that loses the reply to the first `set_config` (the device did apply it)."""
-
-    def __init__(self, client) -> None:  # type: ignore[no-untyped-def]
-        self._client, self.sent = client, []
-
-    def command(self, name, payload=None, timeout=None, request_id=None):  # type: ignore[no-untyped-def]
-        reply = self._client.command(name, payload, timeout, request_id)
-        self.sent.append((name, request_id))
-        if name == "set_config" and len(self.sent) == 1:
-            raise NoReply("set_config: no reply (the test's link lost it)")
-        return reply
-
-    def __getattr__(self, attr):  # type: ignore[no-untyped-def]
-        return getattr(self._client, attr)
-
-
 def test_an_apply_whose_reply_is_lost_is_applied_once_and_confirmed(dashboard: Dashboard):
     keeper, client = dashboard.keeper, dashboard.client
     assert keeper.create("carol", "Carol C.", 71.0).ok
     before = client.config()["version"]
-    lossy = _FirstReplyLost(client)
+    lossy = FirstReplyLost(client)
     outcome = keeper.apply_to_device(lossy)
     assert outcome.ok, outcome.message
     assert [rid for _, rid in lossy.sent] == [lossy.sent[0][1]] * 2 and lossy.sent[0][1], "re-sent with one id"

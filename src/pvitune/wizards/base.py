@@ -178,5 +178,7 @@ class Wizard(ABC):
                 self.last_partial = partial
                 self.step, self.error = "done", None
                 return Result(True, f"Device applied config v{self.pushed_version}.", data=reply.data)
-            self.error = refusal_text(reply)
-            return Result(False, self.error.capitalize(), reply.fields, reply.data)
+            # unconfirmed: no answer at all (the device may have applied it), not a refusal
+            unconfirmed = bool(reply.data.get("unconfirmed"))
+            self.error = reply.message if unconfirmed else refusal_text(reply)
+            return Result(False, self.error if unconfirmed else self.error.capitalize(), reply.fields, reply.data)
