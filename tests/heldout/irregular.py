@@ -29,6 +29,8 @@ pathological gait (from memory of the papers, checked against their abstracts wh
   height changes the stance shank angle by 1-3 deg) and the IMU mounting (an angle offset of a few degrees after
   donning the socket again; a tilt out of the sagittal plane scales the measured sagittal rate by cos(tilt)) and
   the gyro bias.
+- **a speed change within the walk** (``Day.period_step``): stride periods 12 % shorter or longer from the 8th
+  stride on, ramped over two strides (people change speed within a walk; the shape is left as it was).
 
 Every generated case is meant to be walkable; ``WALKABLE`` names the scenarios in which a person could walk.
 Ground truth stays what the CLI scores: time normalised between the heel strikes of the recording's own column.
@@ -95,6 +97,9 @@ class Day:
     tilt_deg: float = 0.0
     """IMU tilt out of the sagittal plane: angle and rate scaled by cos(tilt)."""
     bias_shift_dps: float = 0.0
+    period_step: float = 0.0
+    """stride periods change by this share within the walk, from stride 8 on, ramped over 2 strides (walking
+    faster < 0 or slower > 0 mid-walk)."""
 
 
 @dataclass(frozen=True)
@@ -125,6 +130,8 @@ def _periods(patient: Patient, day: Day, n: int, rng: np.random.Generator) -> np
         p = p * (1 + rng.uniform(-irr.stride_spread, irr.stride_spread, size=n))
     if irr.alternation:
         p = p * (1 + irr.alternation * np.where(np.arange(n) % 2 == 0, 1.0, -1.0))
+    if day.period_step:
+        p = p * (1 + day.period_step * np.clip((np.arange(n) - 7) / 2, 0.0, 1.0))
     return p
 
 
@@ -188,6 +195,7 @@ def record(patient: Patient, day: Day, n_strides: int | None, seed: int, duratio
 SCENARIOS = (
     "stance_loop", "double_bump", "small_slow_stiff", "asymmetric", "stride_spread_10pct", "strike_late",
     "strike_early", "day_speed", "day_shoe", "day_mounting", "combined", "stance_loop_large", "small_irregular",
+    "walk_speed_change",
 )
 WALKABLE = SCENARIOS
 """Every scenario here is gait a person could walk (the figure eight of tests/core is not among them)."""
@@ -255,6 +263,9 @@ def make_case(scenario: str, index: int, base_seed: int = 15_2024) -> Case:
         irr = replace(irr, amplitude=rng.uniform(0.35, 0.5), stance_bump_deg=rng.uniform(1.0, 3.0),
                       strike_offset_s=-rng.uniform(0.08, 0.16), strike_jitter_s=0.012, stride_spread=0.05)
         walker = {"speed": rng.uniform(0.0, 0.4), "period_s": rng.uniform(1.7, 2.3), "stride_variability": 1.5}
+    elif scenario == "walk_speed_change":
+        # the patient walks 12 % faster or slower from the 8th stride of the use day on (over two strides)
+        use = replace(use, period_step=float(rng.choice([-0.12, 0.12])))
     else:
         raise ValueError(f"unknown scenario {scenario!r}")
     return Case(scenario, _patient(rng, irr, **walker), cal, use)

@@ -81,7 +81,7 @@ def walk_periods(periods, map_bias_pct):
 
 def test_the_period_follows_a_speed_change_and_averages_odd_strides():
     """The mean period is filtered: another day's cadence is taken up from the first stride, one odd stride in a
-    steady walk moves it only part of the way."""
+    steady walk moves it only part of the way, a change of speed within the walk is taken up in a few strides."""
     t, phi, strike, _ = walk_periods([1.0] * 6, lambda g, j: 0.0 * g)
     est = FusedEstimator(linear_map(), PERIOD, FusionNoise(phi_noise_deg=0.5, stride_cv=0.03))
     run(est, t, phi, strike)
@@ -92,6 +92,11 @@ def test_the_period_follows_a_speed_change_and_averages_odd_strides():
     upto = t < sum(steady) + 1.0 + 0.1  # just past the heel strike that ends the odd stride
     run(est, t[upto], phi[upto], strike[upto])
     assert est._period > 1.2 - 0.5 * 0.2
+    t, phi, strike, _ = walk_periods(steady + [1.0] * 3 + [1.0], lambda g, j: 0.0 * g)
+    est = FusedEstimator(linear_map(), PERIOD, FusionNoise(phi_noise_deg=0.5, stride_cv=0.03))
+    upto = t < sum(steady) + 3.0 + 0.1
+    run(est, t[upto], phi[upto], strike[upto])
+    assert abs(est._period - 1.0) < 0.03  # two strides at another pace reopen the filter: a change of speed
 
 
 def test_where_the_map_is_noisy_today_timing_carries_the_estimate():

@@ -18,6 +18,9 @@ from .phase import PhaseMap
 CORRECTOR_TAU_S = 0.06
 """Time constant with which the estimate is pulled toward the blended target (rate-independent)."""
 PERIOD_DRIFT = 0.01
+PERIOD_CHANGE_SIGMAS = 3.0
+"""Two strides in a row further than this many predicted sd from the mean period, the same way, reopen the filter
+(a change of speed); one such stride alone (a stumble) is filtered like any other."""
 """How much (share, sd) the mean stride period may change from one stride to the next (speed drifts)."""
 TIMING_ONLY_PHI_NOISE_DEG = 90.0
 """phi noise at the config's maximum means the map carries no information (the heel-strike timing fallback, method
@@ -178,6 +181,9 @@ class FusedEstimator:
         (another day, another speed)."""
         self._verified = False
         """A stride has been completed on this walk (its period measured, the map's bias observed once)."""
+        self._surprise = 0.0
+        """The last stride's departure from the mean period (s) if it was beyond PERIOD_CHANGE_SIGMAS, else 0."""
+        """A stride has been completed on this walk (its period measured, the map's bias observed once)."""
         self._phi_var = noise.phi_noise_deg ** 2
         self._cv = noise.stride_cv
         self._timing_only = noise.phi_noise_deg >= TIMING_ONLY_PHI_NOISE_DEG
@@ -254,6 +260,13 @@ class FusedEstimator:
                 self._correction.learn(period, self._period)
                 # the mean period, a scalar Kalman filter: each stride measures it with the stride CV's spread
                 r = (self._cv * self._period) ** 2
+                e = period - self._period
+                surprise = 0.0
+                if e * e > PERIOD_CHANGE_SIGMAS * PERIOD_CHANGE_SIGMAS * (self._period_var + r):
+                    surprise = e
+                    if e * self._surprise > 0.0:  # two such strides in a row, the same way: the pace changed
+                        self._period_var = e * e - r
+                self._surprise = surprise
                 gain = self._period_var / (self._period_var + r)
                 self._period += gain * (period - self._period)
                 self._period_var = (1.0 - gain) * self._period_var + (PERIOD_DRIFT * self._period) ** 2
