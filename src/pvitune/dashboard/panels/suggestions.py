@@ -55,7 +55,8 @@ class SuggestionsPanel(Panel):
         with ctx.layout.add_tab("Tune"), gui.add_folder("Suggestions", order=tune_tab.SUGGESTIONS):
             # The button, the suggestion and its answer first, the options under them: the card stays in view
             # at 1180x820 (docs/tuning-dashboard.md).
-            self._suggest = gui.add_button("Suggest a change", icon=viser.Icon.BULB, disabled=not self._can_tune)
+            self._suggest = gui.add_button("Suggest a change", color="blue", icon=viser.Icon.BULB,
+                                           disabled=not self._can_tune)  # blue: darkened to 4.5:1 (page_script)
             self._card = gui.add_html("")
             self._answer = gui.add_button_group("Your answer", (ACCEPT, EDIT, REJECT), visible=False)
             self._check = gui.add_html("")
@@ -204,7 +205,7 @@ class SuggestionsPanel(Panel):
                                   "#ffe066", "suggestion") if assist.message else
                               box(f"<span style='color:{MUTED}'>Walk {assist.strides} strides in "
                                   f"{esc(MODE_NAMES.get(mode or '', mode or 'PVIC'))} on the current settings, then "
-                                  "Suggest (aim and strides below). Nothing is sent to the device until you accept."
+                                  "Suggest. Nothing is sent until you accept."
                                   f"</span>{reference_label(shown, 'suggestion-reference')}", "#f8f9fa",
                                   "#dee2e6", "suggestion"))
         if self._note:
