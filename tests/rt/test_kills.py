@@ -6,6 +6,8 @@ import os
 import signal
 import time
 
+from pvitune.link import new_request_id
+
 from ..common import wait_for
 from .procs import alive, children
 
@@ -13,7 +15,8 @@ from .procs import alive, children
 def test_the_network_side_killed_is_restarted_and_the_loop_never_stopped(start_device, connect):
     device = start_device()
     client = connect(device)
-    assert client.set_config({"body_mass_kg": 90.0})["version"] == 2
+    push = new_request_id()
+    assert client.set_config({"body_mass_kg": 90.0}, expected_version=1, request_id=push)["version"] == 2
     assert client.set_mode("passive")["ok"]
     pids = wait_for(lambda: (c := children(device.process.pid)) and len(c) == 2 and c, 10, "both children")
     before = wait_for(lambda: client.latest_telemetry, 5, "telemetry")
@@ -26,6 +29,10 @@ def test_the_network_side_killed_is_restarted_and_the_loop_never_stopped(start_d
     status = client.status()
     assert status["instance"] == client.last_status["instance"]
     assert status["config_version"] == 2 and client.config()["config"]["body_mass_kg"] == 90.0
+    # The push retried across the restart (its reply lost with the old process) is answered, not applied again.
+    again = client.set_config({"body_mass_kg": 90.0}, expected_version=1, request_id=push)
+    assert again["ok"] and again["duplicate"] is True and again["version"] == 2, again
+    assert client.status()["config_version"] == 2
     time.sleep(0.5)
     client.drain_telemetry()
     after = wait_for(lambda: client.drain_telemetry()[-100:], 5, "telemetry again")

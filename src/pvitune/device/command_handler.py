@@ -107,6 +107,24 @@ class RequestMemory:
             while len(self._replies) > REMEMBERED_REQUESTS:
                 self._replies.popitem(last=False)
 
+    def export(self, newest: int) -> list[list[Any]]:
+        """The `newest` entries as JSON-able [id, time, name, reply], oldest first (what a restarted network
+        process must still know: `time` is CLOCK_MONOTONIC, the same in every process of the device)."""
+        with self._lock:
+            items = list(self._replies.items())[-newest:] if newest > 0 else []
+        return [[rid, t, name, reply] for rid, (t, name, reply) in items]
+
+    def restore(self, entries: list[list[Any]]) -> None:
+        """Entries from `export` (a restarted network process), oldest first; malformed ones are skipped."""
+        with self._lock:
+            for entry in entries:
+                if (isinstance(entry, list) and len(entry) == 4 and isinstance(entry[0], str)
+                        and isinstance(entry[1], (int, float)) and isinstance(entry[2], str)
+                        and isinstance(entry[3], dict)):
+                    self._replies[entry[0]] = (float(entry[1]), entry[2], entry[3])
+            while len(self._replies) > REMEMBERED_REQUESTS:
+                self._replies.popitem(last=False)
+
 
 class CommandHandler:
     """Owns the accepted config (dict and version) and the requested mode; `handle` answers one command.
@@ -130,7 +148,8 @@ class CommandHandler:
         self._emit = emit
         self._lock = threading.Lock()
         self._recording_lock = threading.Lock()
-        self._requests = RequestMemory()
+        self.requests = RequestMemory()
+        """Replies by request_id (kept with the device's state, so a restarted network process still knows them)."""
         self.recordings = recordings
         self._configs: OrderedDict[int, dict[str, Any]] = OrderedDict([(self.version, config)])
         self._configs_lock = threading.Lock()
@@ -161,15 +180,15 @@ class CommandHandler:
             with self._recording_lock if name in RECORDING_COMMANDS else self._lock:
                 now = time.monotonic()
                 if request_id is not None:
-                    earlier = self._requests.recall(request_id, name, now)
+                    earlier = self.requests.recall(request_id, name, now)
                     if earlier is not None:
                         return earlier
                 reply = command(message)
-                if reply.get("ok"):
-                    self._on_change()
                 if request_id is not None:
                     reply["request_id"] = request_id
-                    self._requests.remember(request_id, name, reply, now)
+                    self.requests.remember(request_id, name, reply, now)
+                if reply.get("ok"):
+                    self._on_change()  # after `remember`: the kept state knows this request's reply too
                 return reply
         except (ProtocolError, Refused) as exc:
             return refusal(exc.error, exc.fields)

@@ -47,7 +47,7 @@ from .recordings import DeviceFacts, Recordings
 from .regions import loop_stats, new_region, region_summary
 from .ring import RingReader
 from .runtime_options import FADE_S, DeviceOptions, make_backend
-from .shared import Region
+from .shared import STATE_MAX, Region
 
 __all__ = ["FADE_S", "DeviceOptions", "DeviceRuntime", "make_backend"]
 
@@ -56,6 +56,8 @@ log = logging.getLogger("pvitune.device")
 STATUS_WINDOW_S = 10.0
 STATS_REFRESH_S = 1.0
 SESSION_CLOSE_S = 2.0
+KEPT_REQUESTS = 64
+"""Replies to this many of the newest request ids survive a restart of the network process (docs/protocol.md)."""
 READ_S = 0.002
 """The ring reader looks this often when the ring is empty."""
 WATCH_S = 0.01
@@ -137,6 +139,7 @@ class DeviceRuntime:
         self.commands = CommandHandler(self.controller, self.backend, cfg.to_dict(), self._emit, self.recordings,
                                        self._save_state)
         self.commands.version, self.commands.mode_requested = state["version"], state["mode"]
+        self.commands.requests.restore(state.get("requests", []))
         self.node = DeviceNode(self.session, options.device_id, self.handoff, self.commands, self._status,
                                self._take_loop_state, lambda: self.commands.clients_gone(options.on_link_loss),
                                self.recordings.note_event)
@@ -190,10 +193,19 @@ class DeviceRuntime:
             self._emit("control_fault", {"reason": fault})
 
     def _save_state(self) -> None:
-        """After every accepted change: what a restarted network process starts from."""
+        """After every accepted change: what a restarted network process starts from, with the replies to the
+        newest request ids (a push retried across a restart is answered, not applied twice); as many of them as
+        fit the shared state box, newest kept."""
         sim = self._patient.sim_state() if self._patient is not None else None
-        self.region.save_state(json.dumps({"version": self.commands.version, "config": self.commands.config,
-                                           "mode": self.commands.mode_requested, "sim": sim}).encode())
+        state = {"version": self.commands.version, "config": self.commands.config,
+                 "mode": self.commands.mode_requested, "sim": sim}
+        requests = self.commands.requests.export(KEPT_REQUESTS)
+        while True:
+            data = json.dumps({**state, "requests": requests}).encode()
+            if len(data) <= STATE_MAX or not requests:
+                break
+            requests = requests[len(requests) // 2 + 1:]  # drop the older half
+        self.region.save_state(data)
 
     # ---- the watchdog (only when this runtime started the control process) ----
     def _watch(self) -> None:

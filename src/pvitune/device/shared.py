@@ -38,6 +38,8 @@ SUPERVISOR = struct.Struct("<i64s256s")
 TEXT = struct.Struct("<I4092s")
 """A small JSON text written once or rarely: length, bytes."""
 STATE_BOX = 1 << 16
+STATE_MAX = STATE_BOX // 2 - 16
+"""The largest network state `save_state` keeps (two halves, so a writer killed half-way leaves the old one)."""
 MAILBOX = 1 << 18
 REPLY = 1 << 14
 
@@ -145,8 +147,8 @@ class Region:
         """The network side's state (one writer): into the slot not in use, then switch to it, so a writer killed
         half-way leaves the previous state whole."""
         at, half = self.at["state"], STATE_BOX // 2
-        if len(data) > half - 16:
-            raise ValueError(f"network state: {len(data)} bytes, at most {half - 16}")
+        if len(data) > STATE_MAX:
+            raise ValueError(f"network state: {len(data)} bytes, at most {STATE_MAX}")
         current = _U32.unpack_from(self.buf, at)[0]
         slot = 1 if current == 0 else 0
         start = at + 16 + slot * half
