@@ -25,8 +25,10 @@ from pvitune.dashboard.panels.tuning import TuningControls
 from pvitune.dashboard.patient_reference import shown_reference
 from pvitune.dashboard.profile_keeper import ProfileKeeper
 from pvitune.dashboard.replay import ReplaySession
+from pvitune.dashboard.trial_compare import compare
+from pvitune.dashboard.trials import SessionTrials, Trial
 from pvitune.profiles import PatientReference
-from pvitune.reference import load_reference
+from pvitune.reference import ReferenceChoice, load_reference
 
 from ..common import ENV, example_profile_copy, wait_for
 
@@ -133,3 +135,23 @@ def test_the_profile_s_reference_is_chosen_by_speed_shown_everywhere_and_a_bad_o
 def test_without_a_profile_or_a_virtual_patient_the_default_is_slow_walking():
     shown = shown_reference(None, {"sim": None})
     assert shown.choice.band == "Slow" and shown.label.startswith("reference: Schwartz 2008 (children), Slow (default")
+
+
+def test_a_session_trial_started_with_the_profile_s_reference_is_analysed_and_compared_against_it(pvic: Path):
+    session = ReplaySession.open(pvic)
+    trials = SessionTrials(session, lambda client, rid, progress: pvic)
+    try:
+        free, own = (Trial(1, "PVIC, profile's reference", recording="r1", reference=FREE.choice),
+                     Trial(2, "PVIC, the recording's", recording="r2"))
+        for trial in (free, own):
+            trials._fetch_and_analyse(trial)  # what the worker does once the device stopped the recording
+        assert free.state == own.state == "ready" and free.analysis is not None and own.analysis is not None
+        assert free.analysis.reference == ReferenceChoice("schwartz2008", "Free")
+        assert own.analysis.reference == ReferenceChoice("schwartz2008", "Slow")  # the virtual patient's band
+        assert free.analysis.metrics.angle_rmse_deg != own.analysis.metrics.angle_rmse_deg
+        c = compare(free, own)
+        assert c.choice == free.analysis.reference
+        assert np.allclose(c.reference["ankle_deg"], reference_angle("Free"))
+    finally:
+        trials.close()
+        session.close()
