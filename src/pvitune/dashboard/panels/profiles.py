@@ -31,6 +31,7 @@ from ..style import DANGER, MUTED, OK, WARNING, badge, box, esc
 HISTORY_SHOWN = 6
 NO_PROFILES = "(no profiles in this folder yet)"
 USE_REFERENCE, REMOVE_REFERENCE = "Use for this patient", "Remove"
+TYPICAL_LEG_M, TYPICAL_SPEED_M_S = 0.90, 0.80
 
 
 class ProfilesPanel(Panel):
@@ -49,9 +50,9 @@ class ProfilesPanel(Panel):
             self._history = gui.add_html("")
             with gui.add_folder("Reference walking (how the patient walks)", expand_by_default=True):
                 # No min/max: the profile's check refuses a bad value with a reason instead of a silent clamp.
-                self._leg = gui.add_number("Leg length (m)", 0.90, step=0.01,
+                self._leg = gui.add_number("Leg length (m)", TYPICAL_LEG_M, step=0.01,
                                            hint="Greater trochanter to floor, 0.3 to 1.3 m")
-                self._walk_speed = gui.add_number("Walking speed (m/s)", 0.80, step=0.05,
+                self._walk_speed = gui.add_number("Walking speed (m/s)", TYPICAL_SPEED_M_S, step=0.05,
                                                   hint="The patient's usual walking speed, 0.1 to 2.5 m/s")
                 datasets = available_datasets()
                 self._dataset = gui.add_dropdown("Data set", datasets, initial_value=DEFAULT_DATASET,
@@ -95,7 +96,7 @@ class ProfilesPanel(Panel):
         self._outcome_still = StillTrue()
         self._drawn: tuple[object, ...] | None = None
         self._reference_for: tuple[object, ...] | None = None
-        """The profile (id, keeper revision) whose reference the fields were last filled from."""
+        """The profile (id, reference) the fields were last filled from."""
         self._choice_drawn: tuple[object, ...] | None = None
 
     def typed_reference(self) -> PatientReference:
@@ -217,16 +218,17 @@ class ProfilesPanel(Panel):
 
 
     def _refresh_reference(self, profile: Profile | None) -> None:
-        """The fields follow the profile when it is loaded or changed; under them, what they would choose."""
-        whose = (profile.user.id if profile else None, self.keeper.revision)
+        """The fields follow the profile's reference when another profile is loaded or the reference changes (not
+        at every other change, which would overwrite what is being typed); under them, what they would choose."""
+        ref = profile.reference if profile is not None else None
+        whose = (profile.user.id if profile else None, ref)
         if whose != self._reference_for:
             self._reference_for = whose
-            ref = profile.reference if profile is not None else None
-            if ref is not None:
-                set_value(self._leg, ref.leg_length_m)
-                set_value(self._walk_speed, ref.walking_speed_m_s)
-                if ref.dataset in self._dataset.options:
-                    set_value(self._dataset, ref.dataset)
+            shown = ref or PatientReference(TYPICAL_LEG_M, TYPICAL_SPEED_M_S)
+            set_value(self._leg, shown.leg_length_m)
+            set_value(self._walk_speed, shown.walking_speed_m_s)
+            if shown.dataset in self._dataset.options:
+                set_value(self._dataset, shown.dataset)
             self._reference_ops.disabled = profile is None
         typed = (self._leg.value, self._walk_speed.value, self._dataset.value, whose)
         if typed != self._choice_drawn:
