@@ -16,9 +16,8 @@ from ..profiles import PatientReference, Profile
 from ..reference import DEFAULT_DATASET, SPEED_BANDS, ReferenceChoice, dataset
 from .style import MUTED, esc
 
-DEFAULT_BAND = "Slow"
-"""The reference closest to the paper's 0.8 m/s treadmill walking."""
 _AUTHOR_YEAR = re.compile(r"^([a-z]+)(\d{4})$")
+"""A data set name as author and year: `schwartz2008` is shown as "Schwartz 2008"."""
 
 
 @dataclass(frozen=True)
@@ -57,7 +56,7 @@ def shown_reference(profile: Profile | None, status: Mapping[str, Any] | None) -
     speed = ((status or {}).get("sim") or {}).get("speed")
     if speed in SPEED_BANDS:
         return ShownReference(ReferenceChoice(DEFAULT_DATASET, speed), "the virtual patient's band")
-    return ShownReference(ReferenceChoice(DEFAULT_DATASET, DEFAULT_BAND), "default: no walking speed in the profile")
+    return ShownReference(ReferenceChoice(), "default: no walking speed in the profile")  # Slow: the paper's 0.8 m/s
 
 
 def reference_label(shown: ShownReference, testid: str = "reference-label", short: bool = False) -> str:
