@@ -105,10 +105,11 @@ def test_without_a_profile_reference_the_plots_show_the_virtual_patient_s_band(r
 def test_the_profile_s_reference_is_chosen_by_speed_shown_everywhere_and_a_bad_one_refused(replayed: Replayed):
     profiles = replayed.panel(ProfilesPanel)
     replayed.draw()
-    assert "v* 0.27 → schwartz2008 Slow" in profiles._reference_choice.content  # typical values, not in the profile
+    typical = "v* 0.27 → Schwartz 2008 (children), Slow</b> (its v* 0.29)"  # the fields' start: 0.9 m, 0.8 m/s
+    assert typical in profiles._reference_choice.content
     profiles._leg.value, profiles._walk_speed.value = FREE.leg_length_m, FREE.walking_speed_m_s  # typed
     replayed.draw()
-    assert "v* 0.40 → schwartz2008 Free (children, v* 0.43)" in profiles._reference_choice.content
+    assert "v* 0.40 → Schwartz 2008 (children), Free</b> (its v* 0.43)" in profiles._reference_choice.content
     assert replayed.keeper.set_reference(profiles.typed_reference()).ok  # what "Use for this patient" does
     assert replayed.keeper.pending == ["patient reference"]
 

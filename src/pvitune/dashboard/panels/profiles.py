@@ -17,7 +17,7 @@ import viser
 from typing_extensions import override
 
 from ...profiles import PatientReference, Profile
-from ...reference import DEFAULT_DATASET, available_datasets, choose_reference, dimensionless_speed
+from ...reference import DEFAULT_DATASET, available_datasets, choose_reference, dataset, dimensionless_speed
 from ...result import Result
 from ..device_session import Frame
 from ..handles import set_value
@@ -243,7 +243,8 @@ def _choice_html(leg: float, speed: float, dataset_name: str, profile: Profile |
         v_star = dimensionless_speed(speed, leg)
         choice = choose_reference(v_star, dataset_name)
         typed = (f"<span data-testid='reference-choice'>{speed:.2f} m/s, leg {leg:.2f} m: "
-                 f"<b>v* {v_star:.2f} → {esc(choice.label)}</b></span>")
+                 f"<b>v* {v_star:.2f} → {esc(ShownReference(choice, '').name)}</b> (its v* "
+                 f"{dataset(dataset_name).bands[choice.band].dimensionless_speed:.2f})</span>")
     except (ValueError, ZeroDivisionError):  # a leg length of 0 or less
         typed = f"<span style='color:{WARNING}'>Type a leg length and a walking speed.</span>"
     if profile is None:
