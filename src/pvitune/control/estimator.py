@@ -2,7 +2,7 @@
 
 The fused estimator (pvitune's default) keeps what the paper's estimator gets right and repairs where it is weak:
 where phi barely moves (about 10 % and 50 % of the stride) one degree of phi is worth several gait %, so there it
-leans on the time since heel strike over the recent stride period; where phi moves fast it follows the map. The two
+leans on the time since heel strike over the (filtered) stride period; where phi moves fast it follows the map. The two
 are blended by inverse variance (the map's error ~ slope x phi noise, timing's ~ progress x stride-time CV), then a
 predictor-corrector keeps the output monotone within a stride and continuous across heel strike (the estimate
 wraps forward from ~100 to 0; it never runs backwards).
@@ -18,19 +18,20 @@ from .phase import PhaseMap
 CORRECTOR_TAU_S = 0.06
 """Time constant with which the estimate is pulled toward the blended target (rate-independent)."""
 PERIOD_DRIFT = 0.01
+"""How much (share, sd) the mean stride period may change from one stride to the next (speed drifts)."""
 PERIOD_CHANGE_SIGMAS = 3.0
 """Two strides in a row further than this many predicted sd from the mean period, the same way, reopen the filter
 (a change of speed); one such stride alone (a stumble) is filtered like any other."""
-"""How much (share, sd) the mean stride period may change from one stride to the next (speed drifts)."""
 TIMING_ONLY_PHI_NOISE_DEG = 90.0
 """phi noise at the config's maximum means the map carries no information (the heel-strike timing fallback, method
 "timing"): while heel strikes come, the target is timing alone; the map only fills in when they stop."""
 DAY_PACE_SD = 0.1
 """Until a stride period has been measured on this walk, the pace may differ from the calibration's by about this
-share (another day, another speed); added to the stride CV."""
+share (another day, another speed): the period filter's starting spread."""
 CORRECTION_BINS = 72
 """Bins of phi (5 degrees each) in which the map's bias is learned online."""
 MAX_CORRECTION_PCT = 15.0
+"""A bin's offset never exceeds this (a run of odd strides cannot rewrite the map)."""
 SPREAD_GAIN = 0.2
 """Share of the way each completed stride moves a bin's learned spread toward its squared residual."""
 CORRECTION_FLOOR_VAR = 1.0
@@ -41,13 +42,14 @@ UNVERIFIED_PHI_VAR = 25.0
 """Until a stride has been walked today, phi may sit this far (variance, deg^2) from where the calibration put it:
 another shoe or a re-donned sensor moves the portrait."""
 PLAUSIBLE_PACE_CHANGE = 0.1
+"""In the first stride, a map further from timing than this share of the progress is doubted by the excess."""
 MAP_BIAS_PCT = 2.0
 """Spread of the (corrected) map that no phi noise explains: the stride-to-stride change of the gait's shape."""
 MAP_CORRELATION_S = 0.3
+"""Map readings closer than this in time carry the same error (for the pace estimate)."""
 MAP_FLOOR_PCT = 1.25
 """Least spread of the map in the blend, however fast phi moves: where the portrait passes close to its centre
 phi swings through many degrees for little gait and its noise there is larger than the calibration's average."""
-"""Map readings closer than this in time carry the same error (for the pace estimate)."""
 
 
 def circular_delta(a: float, b: float) -> float:
@@ -183,7 +185,6 @@ class FusedEstimator:
         """A stride has been completed on this walk (its period measured, the map's bias observed once)."""
         self._surprise = 0.0
         """The last stride's departure from the mean period (s) if it was beyond PERIOD_CHANGE_SIGMAS, else 0."""
-        """A stride has been completed on this walk (its period measured, the map's bias observed once)."""
         self._phi_var = noise.phi_noise_deg ** 2
         self._cv = noise.stride_cv
         self._timing_only = noise.phi_noise_deg >= TIMING_ONLY_PHI_NOISE_DEG
