@@ -13,12 +13,13 @@ was refused does not meet them).
 
 Issue 15 adds the irregular-gait scenarios of tests/heldout/irregular.py (stance loops, double bumps, small slow
 portraits, asymmetric and 10 %-varying strides, early/late heel-strike detection, day-to-day changes of speed, shoe
-and IMU mounting): each patient is calibrated on 15 strides of the calibration day and evaluated on 35 s of the use
-day, in-process through `pvitune.phase_io` (the code the CLI runs), with `--method paper` (the paper's CPC and
-map(phi), the baseline) and `fused` (the moved centre and the fused estimator). Per scenario: the refusal rate of
-each method and, over the patients it calibrated, the median and worst mean/max error; the share of calibrated
-patients meeting mean <= 1.0 % and max <= 4 %; the machine's load average. Overall, as the independent check on
-real recordings counts legs: patients left without an estimate, and patients with one whose max error exceeds 4 %.
+and IMU mounting, a speed change within the walk): each patient is calibrated on 15 strides of the calibration day and
+evaluated on 35 s of the use day, in-process through `pvitune.phase_io` (the code the CLI runs), with `--method paper`
+(the paper's CPC and map(phi), the baseline) and `fused` (the moved centre and the fused estimator). Per scenario: the
+refusal rate of each method and, over the patients it calibrated, the median and worst mean/max error; the share of
+calibrated patients meeting mean <= 1.0 % and max <= 4 %; the machine's load average. Overall, as the independent
+check on real recordings counts legs: patients left without an estimate, and patients with one whose max error exceeds
+4 %.
 """
 
 from __future__ import annotations
