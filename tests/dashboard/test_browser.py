@@ -138,7 +138,9 @@ def test_drag_then_type_then_push_changes_the_device(page, client: DeviceClient)
     k = np.array([s["stiffness_nm_per_deg"] for s in samples])
     k_expected = expected.evaluate(np.array([s["gait_pct"] for s in samples])) * mass
     np.testing.assert_allclose(k, k_expected, rtol=1e-6, atol=1e-6)
-    near_knot = np.abs(np.array([s["gait_pct"] for s in samples]) - stiffness["pct"][11]) < 1.0
+    # Beside the typed knot (its neighbours are lower): within 0.5 % of it the curve stays within 2 % of 0.15
+    # (at 1 % it is already 5 % lower, which made a looser window fail by chance).
+    near_knot = np.abs(np.array([s["gait_pct"] for s in samples]) - stiffness["pct"][11]) < 0.5
     if near_knot.any():
         assert np.allclose(k[near_knot], 0.15 * mass, rtol=0.05)
     page.wait_for_timeout(1500)
@@ -205,7 +207,9 @@ def test_two_tabs_see_one_state(browser, demo: Demo, page):
         type_into(page, "Value (Nm/deg/kg)", "0.0610")
         other_summary = other.locator("[data-testid=tune-summary]")
         wait_for(lambda: "→ 0.0610" in other_summary.inner_text(), WAIT_S, "the edit in the second tab")
-        assert input_for(other, "Value (Nm/deg/kg)").input_value() == "0.0610"
+        # The same number in the second tab's box (its text may still read "0.061" until it is redrawn).
+        wait_for(lambda: abs(float(input_for(other, "Value (Nm/deg/kg)").input_value() or "nan") - 0.061) < 1e-9,
+                 WAIT_S, "the value in the second tab's box")
         other.get_by_role("button", name="↶ Undo").click()
         wait_for(lambda: "No edits" in page.locator("[data-testid=tune-summary]").inner_text(), 5,
                  "the undo in the first tab")
