@@ -7,7 +7,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -138,6 +138,20 @@ def test_the_profile_s_reference_is_chosen_by_speed_shown_everywhere_and_a_bad_o
 def test_without_a_profile_or_a_virtual_patient_the_default_is_slow_walking():
     shown = shown_reference(None, {"sim": None})
     assert shown.choice.band == "Slow" and shown.label.startswith("reference: Schwartz 2008 (children), Slow (default")
+
+
+def test_a_profile_naming_a_data_set_this_computer_lacks_shows_the_shipped_one_and_says_so(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    from pvitune.profiles import load_profile
+    from pvitune.reference import REFERENCE_PATH_ENV
+
+    monkeypatch.delenv(REFERENCE_PATH_ENV, raising=False)
+    adult = replace(load_profile(example_profile_copy(tmp_path)),
+                    reference=PatientReference(leg_length_m=0.9, walking_speed_m_s=0.8, dataset="bovi2011"))
+    shown = shown_reference(adult, {"sim": {"speed": "Fast"}})
+    assert shown.choice == ReferenceChoice("schwartz2008", "Slow")  # by the profile's v* 0.27, not the sim's band
+    assert "the profile's bovi2011 is not on this computer, v* 0.27" in shown.label
+    load_reference(shown.choice.band, shown.choice.dataset)  # what the plots then load: readable here
 
 
 def test_a_session_trial_started_with_the_profile_s_reference_is_analysed_and_compared_against_it(pvic: Path):

@@ -83,9 +83,9 @@ def test_bad_references_are_refused_naming_each_field(minimal: dict, monkeypatch
     unknown = problems(with_reference(minimal, **PAPER_WALK, dataset="winter1991"))
     assert unknown[f"{path}.dataset"][1].startswith("'winter1991' is not a reference data set (known: schwartz2008, "
                                                     "bovi2011; readable here: schwartz2008)")
-    unreadable = problems(with_reference(minimal, **PAPER_WALK, dataset="bovi2011"))
-    assert "bovi2011 cannot be read here" in unreadable[f"{path}.dataset"][1]
-    assert REFERENCE_PATH_ENV in unreadable[f"{path}.dataset"][1]
+    # A known data set that is not on this machine still loads (the prosthesis never reads it).
+    kept = parse_profile(yaml.safe_dump(with_reference(minimal, **PAPER_WALK, dataset="bovi2011")))
+    assert kept.reference is not None and kept.reference.dataset == "bovi2011"
     doc = copy.deepcopy(minimal)
     doc["user"]["reference"] = "slow"  # line 7: schema, revision, user, id, display_name, body_mass_kg, reference
     assert problems(doc) == {path: (7, "must be a mapping, not text")}

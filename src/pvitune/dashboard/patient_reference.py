@@ -2,7 +2,8 @@
 
 The loaded profile's choice when it has one (`Profile.reference`: the band of its data set nearest the patient's
 dimensionless speed); else the virtual patient's speed band in the default data set; else slow walking, the band
-nearest the paper's 0.8 m/s. Cheap (no I/O), so the refresh thread calls it every frame.
+nearest the paper's 0.8 m/s. Cheap (at most a check that a data set's file exists), so the refresh thread calls it every
+frame.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..profiles import PatientReference, Profile
-from ..reference import DEFAULT_DATASET, SPEED_BANDS, ReferenceChoice, dataset
+from ..reference import DEFAULT_DATASET, SPEED_BANDS, ReferenceChoice, available_datasets, choose_reference, dataset
 from .style import MUTED, esc
 
 _AUTHOR_YEAR = re.compile(r"^([a-z]+)(\d{4})$")
@@ -52,7 +53,13 @@ def profile_source(ref: PatientReference) -> str:
 def shown_reference(profile: Profile | None, status: Mapping[str, Any] | None) -> ShownReference:
     """The reference of the loaded profile, else of the virtual patient's band, else slow walking."""
     if profile is not None and profile.reference is not None:
-        return ShownReference(profile.reference.choice, profile_source(profile.reference), from_profile=True)
+        ref = profile.reference
+        if ref.dataset in available_datasets():
+            return ShownReference(ref.choice, profile_source(ref), from_profile=True)
+        # The profile names a data set this computer does not have: the shipped one at the same speed, said so.
+        return ShownReference(choose_reference(ref.dimensionless_speed),
+                              f"the profile's {ref.dataset} is not on this computer, v* {ref.dimensionless_speed:.2f}",
+                              from_profile=True)
     speed = ((status or {}).get("sim") or {}).get("speed")
     if speed in SPEED_BANDS:
         return ShownReference(ReferenceChoice(DEFAULT_DATASET, speed), "the virtual patient's band")

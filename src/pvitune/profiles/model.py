@@ -99,7 +99,8 @@ class PatientReference:
     walking_speed_m_s: float
     """The patient's usual walking speed v, WALKING_SPEED_RANGE_M_S."""
     dataset: str = DEFAULT_DATASET
-    """A data set of `pvitune.reference` whose file can be read here (`available_datasets()`)."""
+    """A data set of `pvitune.reference` (its file may be missing on this machine: the dashboard then says so and
+    shows the shipped one)."""
 
     @property
     def dimensionless_speed(self) -> float:

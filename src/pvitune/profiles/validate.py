@@ -13,7 +13,7 @@ from dataclasses import fields
 from typing import Any
 
 from ..control.config import ConfigError, ControllerConfig, config_from_dict
-from ..reference import DATASETS, DEFAULT_DATASET, REFERENCE_PATH_ENV, available_datasets
+from ..reference import DATASETS, DEFAULT_DATASET, available_datasets
 from .errors import Problem, ProfileError
 from .migrations import migrate, original_path
 from .model import (
@@ -175,13 +175,12 @@ def _reference(r: _Reader, user: Any) -> PatientReference | None:
 
 
 def dataset_problem(name: str) -> str | None:
-    """Why `name` cannot be a patient's reference data set here (unknown, or its file not readable), or None."""
-    here = available_datasets()
+    """Why `name` cannot be a patient's reference data set (not one pvitune knows), or None. A known data set whose
+    file is not on this machine is accepted: the profile must load on the prosthesis too, which never reads it;
+    the dashboard says when it cannot show it (dashboard/patient_reference.py)."""
     if name not in DATASETS:
+        here = available_datasets()
         return f"{name!r} is not a reference data set (known: {', '.join(DATASETS)}; readable here: {', '.join(here)})"
-    if name not in here:
-        return (f"{name} cannot be read here: pvitune does not ship it (no licence to redistribute); put "
-                f"{DATASETS[name].file} in a folder named by {REFERENCE_PATH_ENV} (readable here: {', '.join(here)})")
     return None
 
 
