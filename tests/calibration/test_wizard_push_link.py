@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from pvitune.dashboard import calibration_runner
+from pvitune.dashboard import delivery
 from pvitune.dashboard.calibration_runner import WizardLink
 from pvitune.link import NoReply
 from pvitune.result import Result
@@ -45,7 +45,7 @@ def test_a_calibration_push_whose_reply_is_lost_is_applied_once_and_confirmed(da
 
 def test_an_unanswered_calibration_push_is_not_confirmed_not_refused(dashboard: Dashboard,
                                                                       monkeypatch: pytest.MonkeyPatch):
-    monkeypatch.setattr(calibration_runner, "PUSH_DEADLINE_S", 1.5)
+    monkeypatch.setattr(delivery, "CONFIG_DEADLINE_S", 1.5)
     client = dashboard.client
     before = client.config()["version"]
     silent = _NeverAnswers(client)

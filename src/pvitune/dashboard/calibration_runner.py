@@ -20,7 +20,7 @@ from ..control.telemetry import Mode
 from ..link import ConfigMessage, DeviceClient, LinkError
 from ..result import Result
 from ..wizards import Muscle, MvaWizard, PhaseWizard, StepView, Wizard, WizardKind
-from .delivery import deliver_and_wait
+from .delivery import deliver_config, not_confirmed
 from .device_session import DeviceSession, Frame
 from .latest_sender import LatestSender
 from .profile_keeper import ProfileKeeper
@@ -29,8 +29,6 @@ log = logging.getLogger(__name__)
 
 STATUS_TIMEOUT_S = 1.0
 """How long a Start waits for the device's status (is it emergency-stopped?) before using the last one heard."""
-PUSH_TIMEOUT_S, PUSH_RETRY_S, PUSH_DEADLINE_S = 2.0, 1.0, 10.0
-"""An accepted calibration is pushed with one request id, re-sent every second until answered or for 10 s."""
 
 
 class WizardLink:
@@ -50,18 +48,11 @@ class WizardLink:
 
     def set_config(self, partial: Mapping[str, Any], expected_version: int | None = None,
                    timeout: float | None = None) -> Mapping[str, Any]:
-        """One request id, re-sent until the device answers (for PUSH_DEADLINE_S): a reply lost on the Wi-Fi is
+        """One request id, re-sent until the device answers (`deliver_config`): a reply lost on the Wi-Fi is
         neither applied twice nor shown as a refusal; unanswered, the reply says it is not confirmed."""
-        delivery = deliver_and_wait(self._client, "set_config",
-                                    {"config": dict(partial), "expected_version": expected_version},
-                                    timeout_s=timeout or PUSH_TIMEOUT_S, retry_s=PUSH_RETRY_S,
-                                    deadline_s=PUSH_DEADLINE_S)
-        reply = delivery.reply
+        reply = deliver_config(self._client, partial, expected_version, timeout).reply
         if reply is None:
-            return {"ok": False, "unconfirmed": True,
-                    "error": f"Not confirmed: the device did not answer within {PUSH_DEADLINE_S:g} s (link lost?). "
-                             "It may have applied the calibration: check the config version in the header before "
-                             "accepting again."}
+            return {"ok": False, "unconfirmed": True, "error": not_confirmed("the calibration", "accepting")}
         return reply.data or {"ok": reply.ok, "error": reply.message}  # data: the device's reply as it came
 
     def sim(self, activity: str | None = None, intent: float | None = None, speed: str | None = None,

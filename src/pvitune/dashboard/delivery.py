@@ -91,6 +91,25 @@ class Delivery:
         self._thread.join(timeout)
 
 
+CONFIG_TIMEOUT_S, CONFIG_RETRY_S, CONFIG_DEADLINE_S = 2.0, 1.0, 10.0
+"""A config push a clinician waits for (profile Apply, calibration Accept): one request id, re-sent every second
+until answered or for 10 s."""
+
+
+def deliver_config(client: DeviceClient, partial: Mapping[str, Any], expected_version: int | None,
+                   timeout_s: float | None = None) -> Delivery:
+    """`set_config` delivered and waited for by the rule above (a worker thread's call, never the GUI's)."""
+    return deliver_and_wait(client, "set_config", {"config": dict(partial), "expected_version": expected_version},
+                            timeout_s=timeout_s or CONFIG_TIMEOUT_S, retry_s=CONFIG_RETRY_S,
+                            deadline_s=CONFIG_DEADLINE_S)
+
+
+def not_confirmed(what: str, again: str) -> str:
+    """The sentence for a config push that got no answer at all: it may have been applied, so never "failed"."""
+    return (f"Not confirmed: the device did not answer within {CONFIG_DEADLINE_S:g} s (link lost?). It may have "
+            f"applied {what}: check the config version in the header before {again} again.")
+
+
 def deliver_and_wait(client: DeviceClient, name: str, payload: Mapping[str, Any], *, timeout_s: float,
                      retry_s: float, deadline_s: float) -> Delivery:
     """One delivery, waited for up to `deadline_s` (from a worker thread, never the GUI's): answered, or still

@@ -41,12 +41,10 @@ from ..profiles import (
 from ..profiles.update import utc_now
 from ..profiles.validate import profile_path
 from ..result import Result
-from .delivery import deliver_and_wait
+from .delivery import deliver_config, not_confirmed
 
 Change = Callable[[Profile], Profile]
 NO_PROFILE = Result.refused("No profile is loaded.")
-APPLY_TIMEOUT_S, APPLY_RETRY_S, APPLY_DEADLINE_S = 2.0, 1.0, 10.0
-"""A profile is applied with one request id, re-sent every second until answered or for 10 s (docs/profiles.md)."""
 
 
 class ProfileKeeper:
@@ -251,14 +249,9 @@ class ProfileKeeper:
                 return NO_PROFILE
             device_msg: Mapping[str, Any] = client.last_config or {}
             expected = device_msg.get("version")
-            delivery = deliver_and_wait(client, "set_config", {"config": config_dict(profile),
-                                                               "expected_version": expected},
-                                        timeout_s=APPLY_TIMEOUT_S, retry_s=APPLY_RETRY_S, deadline_s=APPLY_DEADLINE_S)
-            reply = delivery.reply
+            reply = deliver_config(client, config_dict(profile), expected).reply
             if reply is None:  # every attempt unanswered: the device may have applied it, so say so
-                return Result.refused(f"Not confirmed: the device did not answer within {APPLY_DEADLINE_S:g} s "
-                                      "(link lost?). It may have applied the profile: check the config version in "
-                                      "the header before applying again.")
+                return Result.refused(not_confirmed("the profile", "applying"))
             if not reply.ok:
                 fields = {profile_path(k): str(v) for k, v in reply.fields.items()}
                 return Result.refused(f"The device refused the profile (sent against v{expected}): {reply.message}",
