@@ -70,8 +70,9 @@ class SlowClient:
         time.sleep(REPLY_DELAY_S)
         return ask()
 
-    def command(self, name: str, payload: Any = None, timeout: float | None = None) -> Any:
-        return self._late(lambda: self._client.command(name, payload, timeout))
+    def command(self, name: str, payload: Any = None, timeout: float | None = None,
+                request_id: str | None = None) -> Any:
+        return self._late(lambda: self._client.command(name, payload, timeout, request_id))
 
     def set_config(self, partial: Any, expected_version: int | None = None, timeout: float | None = None) -> Any:
         return self._late(lambda: self._client.set_config(partial, expected_version, timeout))

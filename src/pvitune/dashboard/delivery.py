@@ -75,6 +75,9 @@ class Delivery:
                 continue
             except LinkError as exc:  # a malformed answer: the device did answer, with nothing we can trust
                 self.reply = Result.refused(str(exc))
+            except Exception as exc:  # a bug here must not look like a silent link: say it at once
+                log.exception("sending %s failed", self.name)
+                self.reply = Result.refused(f"internal error while sending {self.name}: {exc}")
             else:
                 self.reply = Result.of_reply(reply)
             self.answered_at = time.time()
