@@ -1,6 +1,6 @@
 """A Session-tab trial over a Wi-Fi-like link (tests/linkemu.py) to a real device process: a 3 s stall in the middle
 of the trial loses nothing of it. The device records every tick; the dashboard's `SessionTrials` copies the file over
-the same link once the trial is stopped, with `pvitune dashboard`'s fetcher (`pvitune fetch`'s code); analyses it."""
+the same link once the trial is stopped, with the Session tab's fetcher (`pvitune fetch`'s copy); analyses it."""
 
 from __future__ import annotations
 
@@ -9,9 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pvitune.commands.dashboard import fetcher
 from pvitune.dashboard.device_session import DeviceSession
-from pvitune.dashboard.trials import SessionTrials
+from pvitune.dashboard.trials import SessionTrials, copy_into
 from pvitune.link import DeviceClient
 from pvitune.recording import read_recording
 
@@ -25,7 +24,7 @@ def test_a_trial_keeps_every_sample_through_a_stall(device: Device, tmp_path: Pa
     port = int(device.endpoint.rsplit(":", 1)[1])
     with LinkEmulator(("127.0.0.1", port)) as link:
         session = DeviceSession(DeviceClient([f"tcp/{link.endpoint}"], device.device_id, wait=15.0))
-        trials = SessionTrials(session, fetcher(tmp_path))
+        trials = SessionTrials(session, copy_into(tmp_path))
         try:
             wait_for(lambda: session.client.connected, 40, "the device (started by the fixture) to answer")
             assert trials.start("Walk through a stall").ok

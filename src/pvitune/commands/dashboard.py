@@ -8,11 +8,8 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
-
-from typing_extensions import override
 
 from ._errors import CommandError
 from ._identity import identity_from
@@ -21,9 +18,7 @@ if TYPE_CHECKING:
     from ..dashboard.app import DashboardApp
     from ..dashboard.profile_keeper import ProfileKeeper
     from ..dashboard.server import Gate
-    from ..dashboard.trials import Fetcher
     from ..keystore import Identity
-    from ..link import DeviceClient
 
 READY_PREFIX = "pvitune dashboard: open "
 """First line on stdout once serving (`pvitune demo` reads the URL from it)."""
@@ -119,42 +114,6 @@ def trials_folder(args: argparse.Namespace) -> Path:
     return Path(state) / "pvitune" / "dashboard-trials"
 
 
-def fetcher(folder: Path) -> Fetcher:
-    """`pvitune fetch`'s copy (resumable, checked against the device's size, SHA-256 and samples) into `folder`, as
-    the Session tab fetches each trial it stopped (the dashboard's layer cannot import the commands)."""
-    from ..dashboard.trials import FetchError
-    from ..link.messages import MAX_CHUNK
-    from .fetch import Progress, _wanted, fetch_one
-
-    class Share(Progress):
-        """The fraction copied, to the trial's progress bar."""
-
-        def __init__(self, report: Callable[[float], None]) -> None:
-            super().__init__(sys.stderr)
-            self._report = report
-
-        @override
-        def begin(self, rid: str, offset: int, total: int) -> None:
-            self.total = total
-            self.update(offset)
-
-        @override
-        def update(self, done: int) -> None:
-            self._report(done / self.total if self.total else 1.0)
-
-    def fetch(client: DeviceClient, recording: str, progress: Callable[[float], None]) -> Path:
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            fetch_one(client, _wanted(client, [recording])[0], folder, MAX_CHUNK, Share(progress))
-        except CommandError as exc:
-            raise FetchError(str(exc)) from None
-        except OSError as exc:
-            raise FetchError(f"cannot write into {folder} ({exc.strerror or exc})") from None
-        return folder / f"{recording}.parquet"
-
-    return fetch
-
-
 def _serve(app: DashboardApp, what: str) -> int:
     """Print the URL, then serve until SIGINT or SIGTERM."""
     stop = threading.Event()
@@ -208,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
     from ..dashboard.app import DashboardApp
     from ..dashboard.calibration import Calibration
     from ..dashboard.device_session import DeviceSession
-    from ..dashboard.trials import SessionTrials
+    from ..dashboard.trials import SessionTrials, copy_into
     from ..link import DEFAULT_ENDPOINT, DeviceClient
 
     keeper = _profile_keeper(args)
@@ -224,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"cannot open the Zenoh session ({', '.join(connect)}): {exc}") from None
     session = DeviceSession(client)
     calibration = Calibration.build(session, keeper)  # the keeper and the wizard runner, once for both tabs
-    trials = SessionTrials(session, fetcher(trials_folder(args) / device_id))
+    trials = SessionTrials(session, copy_into(trials_folder(args) / device_id))
     try:
         app = DashboardApp(session, args.host, args.port, calibration, access=access, gate=gate, trials=trials)
     except OSError as exc:

@@ -4,26 +4,15 @@ what the device says it holds (size, SHA-256, sample count)."""
 from __future__ import annotations
 
 import argparse
-import base64
-import hashlib
-import os
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, TextIO
+from typing import TextIO
 
+from ..link.recording_copy import CopyError, Progress, copy_recording, finished_recordings
 from ._errors import CommandError
 from ._identity import identity_from
 from .device import DEFAULT_TLS_ENDPOINT
-
-if TYPE_CHECKING:
-    from ..link import DeviceClient
-    from ..link.messages import RecordingEntryMessage
-
-PART = ".part"
-STALL_S = 30.0
-"""A chunk is asked again and again (a stalled Wi-Fi link) until this long passes without progress."""
-RETRY_S = 0.5
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -78,99 +67,19 @@ def run(args: argparse.Namespace) -> int:
             raise CommandError(f"device {client.device_id!r} did not answer at {', '.join(connect)} within "
                                f"{args.wait:g} s")
         try:
-            entries = _wanted(client, args.ids)
+            entries = finished_recordings(client, args.ids,
+                                          lambda rid: print(f"{rid}: skipped, still being recorded", flush=True))
             for entry in entries:
-                print(fetch_one(client, entry, args.output, args.chunk_kb * 1024, _progress(sys.stderr)),
+                print(copy_recording(client, entry, args.output, args.chunk_kb * 1024, _progress(sys.stderr)),
                       flush=True)
+        except CopyError as exc:
+            raise CommandError(str(exc)) from None
         except LinkError as exc:
             raise CommandError(f"{exc}; run the same command again to resume") from None
     return 0
 
 
-def _wanted(client: DeviceClient, ids: list[str]) -> list[RecordingEntryMessage]:
-    """The finished recordings asked for (all when none is named); an unknown or active one named is an error."""
-    reply = client.recordings()
-    if not reply["ok"]:
-        raise CommandError(f"the device refused to list its recordings: {reply.get('error')}")
-    listed = {e["id"]: e for e in reply.get("recordings", [])}
-    for rid in ids:
-        if rid not in listed:
-            raise CommandError(f"no recording {rid} on device {client.device_id!r} (it has "
-                               f"{', '.join(listed) or 'none'})")
-        if listed[rid]["active"]:
-            raise CommandError(f"recording {rid} is still being recorded; stop it first")
-    if ids:
-        return [listed[rid] for rid in dict.fromkeys(ids)]
-    for entry in listed.values():
-        if entry["active"]:
-            print(f"{entry['id']}: skipped, still being recorded", flush=True)
-    return [e for e in listed.values() if not e["active"]]
-
-
-def _sha256(path: Path) -> str:
-    with path.open("rb") as f:
-        return hashlib.file_digest(f, "sha256").hexdigest()
-
-
-def fetch_one(client: DeviceClient, entry: RecordingEntryMessage, folder: Path, chunk: int,
-              progress: Progress) -> str:
-    """Copy one recording into `folder/<id>.parquet` (through `<id>.parquet.part`, continued from its size if a
-    previous run was interrupted); the line that says what was done."""
-    import pyarrow.parquet as pq
-
-    rid, total = entry["id"], entry["bytes"]
-    final, part = folder / f"{rid}.parquet", folder / f"{rid}.parquet{PART}"
-    if final.exists() and final.stat().st_size == total and _sha256(final) == entry["sha256"]:
-        return f"{rid}: already here ({final})"
-    offset = part.stat().st_size if part.exists() else 0
-    if offset > total:
-        part.unlink()
-        offset = 0
-    progress.begin(rid, offset, total)
-    with part.open("ab") as f:
-        while offset < total:
-            data = _chunk(client, rid, offset, min(chunk, total - offset), total)
-            f.write(data)
-            f.flush()
-            offset += len(data)
-            progress.update(offset)
-        os.fsync(f.fileno())
-    progress.end()
-    problem = None
-    if _sha256(part) != entry["sha256"]:
-        problem = "its SHA-256 differs from the device's"
-    elif pq.read_metadata(part).num_rows != entry["samples"]:
-        problem = f"it does not hold the device's {entry['samples']} samples"
-    if problem:
-        part.unlink()
-        raise CommandError(f"{rid}: the copy was removed, {problem}; run the same command again to fetch it anew")
-    part.replace(final)
-    return f"{rid}: {entry['samples']} samples, {total} bytes, checked -> {final}"
-
-
-def _chunk(client: DeviceClient, rid: str, offset: int, size: int, total: int) -> bytes:
-    """One chunk, asked again (the same request: reading changes nothing) until STALL_S pass without an answer."""
-    from ..link import NoReply
-
-    deadline = time.monotonic() + STALL_S
-    while True:
-        try:
-            reply = client.recording_chunk(rid, offset, size)
-            break
-        except NoReply:  # immediate while the session reconnects, after the timeout while the link is stalled
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(RETRY_S)
-    if not reply["ok"]:
-        raise CommandError(f"{rid}: the device refused bytes {offset}..: {reply.get('error')}")
-    data = base64.b64decode(reply.get("data", ""), validate=True)
-    if reply.get("offset") != offset or reply.get("bytes") != total or not data:
-        raise CommandError(f"{rid}: the device answered another part of the file than asked (offset {offset}, "
-                           f"{total} bytes); it may have been deleted and made anew")
-    return data
-
-
-class Progress:
+class Lines(Progress):
     """Plain lines: one when a recording starts and none after (what a log file or a pipe wants)."""
 
     def __init__(self, out: TextIO) -> None:
@@ -182,14 +91,8 @@ class Progress:
         resumed = f", resuming at {offset} bytes" if offset else ""
         print(f"{rid}: fetching {total} bytes{resumed}", file=self.out, flush=True)
 
-    def update(self, done: int) -> None:
-        pass
 
-    def end(self) -> None:
-        pass
-
-
-class Bar(Progress):
+class Bar(Lines):
     """A bar redrawn in place on a terminal."""
 
     WIDTH = 30
@@ -213,4 +116,4 @@ class Bar(Progress):
 
 
 def _progress(out: TextIO) -> Progress:
-    return Bar(out) if out.isatty() else Progress(out)
+    return Bar(out) if out.isatty() else Lines(out)

@@ -2,10 +2,11 @@
 stopped one copied to this computer in the background and analysed as the paper does, two compared, the visit report.
 
 The device records (every tick, whatever the Wi-Fi does); the dashboard only starts, stops and then copies the file
-with the fetcher `pvitune dashboard` hands in (`pvitune fetch`'s code: resumable, checked against the device's size,
-SHA-256 and sample count). Start and stop are `Delivery`s (sent at most once, re-sent with their request id until the
-device answers), so a lost reply never starts two recordings. One worker thread copies and analyses the stopped
-trials in order; the refresh thread only reads `snapshot()`, whose lock is never held across I/O.
+with a fetcher, by default `copy_into(folder)`: `pvitune fetch`'s copy (`link/recording_copy.py`: resumable, checked
+against the device's size, SHA-256 and sample count). Start and stop are `Delivery`s (sent at most once, re-sent
+with their request id until the device answers), so a lost reply never starts two recordings. One worker thread
+copies and analyses the stopped trials in order; the refresh thread only reads `snapshot()`, whose lock is never
+held across I/O.
 """
 
 from __future__ import annotations
@@ -20,10 +21,13 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
+from typing_extensions import override
+
 from ..analysis.metrics import TrialAnalysis, analyse
 from ..analysis.visit_report import ReportTrial, render
 from ..link import DeviceClient, LinkError
-from ..link.messages import MAX_NAME
+from ..link.messages import MAX_CHUNK, MAX_NAME
+from ..link.recording_copy import CopyError, Progress, copy_recording, finished_recordings
 from ..recording import RecordingError, config_history, read_recording
 from ..reference import ReferenceChoice
 from ..result import Result
@@ -35,7 +39,7 @@ log = logging.getLogger(__name__)
 
 Fetcher = Callable[[DeviceClient, str, Callable[[float], None]], Path]
 """Copy the device's finished recording `id` to this computer, calling `progress(fraction)` on the way; the file.
-Raises `FetchError` (or a `LinkError`) with a sentence saying why it could not."""
+Raises `CopyError` (or a `LinkError`, an `OSError`) with a sentence saying why it could not."""
 TrialState = Literal["starting", "recording", "stopping", "fetching", "analysing", "ready", "failed"]
 STATE_WORDS: dict[TrialState, str] = {
     "starting": "starting…", "recording": "recording", "stopping": "stopping…",
@@ -47,8 +51,30 @@ NOT_RECORDING = "no recording is active"
 """The device's refusal of a record_stop when it records nothing (docs/protocol.md)."""
 
 
-class FetchError(Exception):
-    """The recording could not be copied; the message says why, in a sentence."""
+def copy_into(folder: Path) -> Fetcher:
+    """The Session tab's fetcher: each recording copied into `folder` as `pvitune fetch` copies it."""
+
+    class Share(Progress):
+        """The fraction copied, to the trial's progress bar."""
+
+        def __init__(self, report: Callable[[float], None]) -> None:
+            self._report, self._total = report, 0
+
+        @override
+        def begin(self, rid: str, offset: int, total: int) -> None:
+            self._total = total
+            self.update(offset)
+
+        @override
+        def update(self, done: int) -> None:
+            self._report(done / self._total if self._total else 1.0)
+
+    def fetch(client: DeviceClient, recording: str, progress: Callable[[float], None]) -> Path:
+        folder.mkdir(parents=True, exist_ok=True)
+        copy_recording(client, finished_recordings(client, [recording])[0], folder, MAX_CHUNK, Share(progress))
+        return folder / f"{recording}.parquet"
+
+    return fetch
 
 
 @dataclass
@@ -251,7 +277,7 @@ class SessionTrials:
 
         try:
             path = self._fetcher(self._session.client, trial.recording, progress)
-        except (FetchError, LinkError, OSError) as exc:
+        except (CopyError, LinkError, OSError) as exc:
             self._fail(trial, f"Could not copy the recording from the prosthesis: {exc}. Try again.")
             return
         self._set(trial, state="analysing", path=path, progress=1.0)
