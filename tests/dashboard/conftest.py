@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -9,7 +11,7 @@ import pytest
 
 from pvitune.dashboard.server import free_port
 
-from ..common import Demo, Device, demo_process, processes_mentioning, wait_for
+from ..common import ENV, Demo, Device, demo_process, processes_mentioning, wait_for
 
 
 @pytest.fixture()
@@ -27,3 +29,13 @@ def demo(calibrated_profile: Path) -> Iterator[Demo]:
     for running in demo_process(["--profile", str(calibrated_profile), "--profiles", str(calibrated_profile.parent)]):
         yield running
     wait_for(lambda: not processes_mentioning(running.endpoint), 5, "the demo's device and dashboard to exit")
+
+
+@pytest.fixture(scope="session")
+def recordings(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The paper's four trials of the virtual patient as recordings (`pvitune trials --record`, as a user runs it),
+    made once for every test that replays or analyses them (they only read them)."""
+    folder = tmp_path_factory.mktemp("trials")
+    subprocess.run([sys.executable, "-m", "pvitune", "trials", "--record", str(folder), "--format", "parquet"],
+                   env=ENV, check=True, stdout=subprocess.DEVNULL)
+    return folder

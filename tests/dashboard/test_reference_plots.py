@@ -4,8 +4,6 @@ with the field named and nothing changed, and the label that says which referenc
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,19 +28,16 @@ from pvitune.dashboard.trials import SessionTrials, Trial
 from pvitune.profiles import PatientReference
 from pvitune.reference import ReferenceChoice, load_reference
 
-from ..common import ENV, example_profile_copy, wait_for
+from ..common import example_profile_copy, wait_for
 
 FREE = PatientReference(leg_length_m=0.9, walking_speed_m_s=1.2)
 """v* 0.40: Schwartz's Free walking (v* 0.43), not the virtual patient's Slow (0.29)."""
 
 
 @pytest.fixture(scope="module")
-def pvic(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The virtual patient's PVIC trial (Slow walking) as a recording (`pvitune trials --record`, a few seconds)."""
-    folder = tmp_path_factory.mktemp("trials")
-    subprocess.run([sys.executable, "-m", "pvitune", "trials", "--record", str(folder), "--format", "parquet"],
-                   env=ENV, check=True, stdout=subprocess.DEVNULL)
-    return folder / "pvic.parquet"
+def pvic(recordings: Path) -> Path:
+    """The virtual patient's PVIC trial (Slow walking) as a recording."""
+    return recordings / "pvic.parquet"
 
 
 @dataclass

@@ -25,11 +25,8 @@ GAIT_PLOT = """() => { const tps = Object.values((window.__viserTestpoints || {}
 
 
 @pytest.fixture(scope="module")
-def replay(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    folder = tmp_path_factory.mktemp("replay")
-    subprocess.run([sys.executable, "-m", "pvitune", "trials", "--record", str(folder), "--format", "parquet"],
-                   env=ENV, check=True, stdout=subprocess.DEVNULL)
-    proc = subprocess.Popen([sys.executable, "-m", "pvitune", "dashboard", "--replay", str(folder / "pvic.parquet"),
+def replay(recordings: Path) -> Iterator[str]:
+    proc = subprocess.Popen([sys.executable, "-m", "pvitune", "dashboard", "--replay", str(recordings / "pvic.parquet"),
                              "--port", str(free_port())], env=ENV, stdout=subprocess.PIPE, text=True)
     assert proc.stdout is not None
     line = proc.stdout.readline()

@@ -3,8 +3,6 @@ frames as live: samples, strides, the config in force; a scrub clears the pictur
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +11,6 @@ import pytest
 
 from pvitune.dashboard.replay import NO_DEVICE, PREROLL_S, Player, ReplaySession
 from pvitune.recording import Recording, RecordingError, read_recording, write_recording
-
-from ..common import ENV
 
 
 class Clock:
@@ -26,11 +22,8 @@ class Clock:
 
 
 @pytest.fixture(scope="module")
-def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    folder = tmp_path_factory.mktemp("replay")
-    subprocess.run([sys.executable, "-m", "pvitune", "trials", "--record", str(folder), "--format", "parquet"],
-                   env=ENV, check=True, stdout=subprocess.DEVNULL)
-    return folder / "pvic.parquet"
+def recording(recordings: Path) -> Path:
+    return recordings / "pvic.parquet"
 
 
 def test_the_clock_plays_pauses_speeds_up_and_stops_at_the_end():

@@ -4,8 +4,6 @@ what was changed on the prosthesis), and what a viewer and a replay may do with 
 from __future__ import annotations
 
 import copy
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,16 +19,7 @@ from pvitune.dashboard.trial_compare import compare, config_changes
 from pvitune.dashboard.trials import SessionTrials, Trial, name_problem, trial_name
 from pvitune.recording import read_recording
 
-from ..common import ENV, wait_for
-
-
-@pytest.fixture(scope="module")
-def recordings(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The paper's four trials of the virtual patient as recordings (`pvitune trials --record`, a few seconds)."""
-    folder = tmp_path_factory.mktemp("trials")
-    subprocess.run([sys.executable, "-m", "pvitune", "trials", "--record", str(folder), "--format", "parquet"],
-                   env=ENV, check=True, stdout=subprocess.DEVNULL)
-    return folder
+from ..common import wait_for
 
 
 def _trial(path: Path, number: int, name: str) -> Trial:
