@@ -167,3 +167,17 @@ def test_a_session_trial_started_with_the_profile_s_reference_is_analysed_and_co
     finally:
         trials.close()
         session.close()
+
+
+def test_with_no_profile_loaded_the_profiles_tab_draws_and_offers_no_reference_to_use(pvic: Path, tmp_path: Path):
+    session = ReplaySession.open(pvic)
+    keeper = ProfileKeeper(tmp_path)  # a new patient: no profile yet
+    app = DashboardApp(session, "127.0.0.1", 0, Calibration.build(session, keeper), refresh_hz=0.001)
+    try:
+        wait_for(lambda: session.poll().config is not None, 10, "the replay's config")
+        replayed = Replayed(app, keeper)
+        replayed.draw()  # every panel's refresh, raising what the refresh thread would only log
+        assert replayed.panel(ProfilesPanel)._reference_ops.visible is False
+        assert "reference: Schwartz 2008 (children), Slow" in str(shown_in_plots(replayed)["caption"])
+    finally:
+        app.close()

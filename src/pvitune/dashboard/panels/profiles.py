@@ -229,7 +229,7 @@ class ProfilesPanel(Panel):
             set_value(self._walk_speed, shown.walking_speed_m_s)
             if shown.dataset in self._dataset.options:
                 set_value(self._dataset, shown.dataset)
-            self._reference_ops.disabled = profile is None
+            self._reference_ops.visible = profile is not None  # viser cannot disable a button group
         typed = (self._leg.value, self._walk_speed.value, self._dataset.value, whose)
         if typed != self._choice_drawn:
             self._choice_drawn = typed
