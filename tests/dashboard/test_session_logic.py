@@ -109,3 +109,25 @@ def test_a_replay_refuses_to_record_and_a_viewer_cannot_start(recordings: Path):
         assert trials.snapshot() == []
     finally:
         app.close()
+
+
+def test_a_name_being_typed_is_never_written_over_by_the_prefill(recordings: Path):
+    """The refresh may see the field's new value before viser has run its update callback: what is in the field
+    then is the clinician's, even if the mode or version changes at that moment."""
+    session = ReplaySession.open(recordings / "pvic.parquet")
+    trials = SessionTrials(session, lambda client, rid, progress: Path("never"))
+    app = DashboardApp(session, "127.0.0.1", 0, trials=trials, refresh_hz=0.001)
+    try:
+        panel = next(p for p in app.panels if isinstance(p, SessionPanel))
+        frame = wait_for(lambda: (f := session.poll()).status and f, 10, "the replay's status")
+        panel._prefill(frame, [], recording=False)
+        prefilled = panel._name.value
+        assert prefilled == trial_name(frame.status, frame.config_version)
+        panel._name.value = "Base"  # a keystroke's update, its callback not yet run
+        moved = {**frame.status, "mode": "hvc" if frame.status.get("mode") != "hvc" else "pvic"}
+        panel._prefill(type(frame)(**{**frame.__dict__, "status": moved}), [], recording=False)
+        assert panel._name.value == "Base"
+        panel._prefill(frame, [], recording=False)
+        assert panel._name.value == "Base", "once typed, the name stays the clinician's until a trial starts"
+    finally:
+        app.close()

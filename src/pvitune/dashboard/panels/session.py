@@ -158,6 +158,9 @@ class SessionPanel(Panel):
         self._report.on_click(self._on_report)
         self._typed = False
         """The clinician typed a name: stop prefilling until the next trial starts."""
+        self._prefilled: str | None = None
+        """The name this tab last wrote into the field (another value there was typed, even before `_on_name`,
+        which runs on viser's thread pool, has said so)."""
         self._chosen = False
         """The clinician picked the trials to compare: keep them when new ones arrive."""
         self._notice: Result | None = None
@@ -190,7 +193,7 @@ class SessionPanel(Panel):
         result = self.trials.start(self._name.value, shown.choice if shown.from_profile else None)
         self._notice = None if result.ok else result
         if result.ok:
-            self._typed = False
+            self._typed, self._prefilled = False, None
         return result
 
     def stop(self) -> Result:
@@ -266,6 +269,9 @@ class SessionPanel(Panel):
     def _prefill(self, frame: Frame, trials: list[Trial], recording: bool) -> None:
         if self._typed or recording or not frame.status:
             return
+        if self._prefilled is not None and self._name.value != self._prefilled:
+            self._typed = True  # keystrokes arrived before their callback: never write over them
+            return
         name = trial_name(frame.status, frame.config_version)
         taken = {t.name for t in trials}
         unique, n = name, 2
@@ -273,6 +279,7 @@ class SessionPanel(Panel):
             unique, n = f"{name} ({n})", n + 1
         if self._name.value != unique:
             set_value(self._name, unique)
+        self._prefilled = unique
 
     def _draw_comparison(self, ready: list[Trial]) -> None:
         labels = tuple(t.label for t in ready) or (NONE,)
