@@ -269,7 +269,7 @@ class FusedEstimator:
                         self._period_var = e * e - r
                 self._surprise = surprise
                 gain = self._period_var / (self._period_var + r)
-                self._period += gain * (period - self._period)
+                self._period += gain * e
                 self._period_var = (1.0 - gain) * self._period_var + (PERIOD_DRIFT * self._period) ** 2
                 self._verified = True
             else:

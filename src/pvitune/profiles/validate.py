@@ -148,7 +148,7 @@ REFERENCE_FIELDS = ("leg_length_m", "walking_speed_m_s", "dataset")
 
 
 def _reference(r: _Reader, user: Any) -> PatientReference | None:
-    """`user.reference`: leg length and walking speed (both, they make v*) and a data set readable here."""
+    """`user.reference`: leg length and walking speed (both, they make v*) and a data set pvitune knows."""
     path = "user.reference"
     value = user.get("reference") if isinstance(user, dict) else None
     if value is None:
