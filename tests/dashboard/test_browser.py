@@ -261,6 +261,7 @@ def test_lost_device_is_shown_and_the_dashboard_resynchronises(browser, device: 
                              device.device_id, "--port", str(port)], env=ENV, stdout=subprocess.DEVNULL)
     try:
         page = wait_for(lambda: _try_open(browser, f"http://127.0.0.1:{port}"), 30, "the dashboard")
+        page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=30000)  # connected first: then lost
         device.proc.kill()  # a crash: no goodbye on the network
         device.proc.wait()
         page.locator(f"{STRIP}[data-connected='0']").wait_for(timeout=15000)
