@@ -116,7 +116,7 @@ def test_moved_centre_calibrates_a_loop_the_paper_refuses():
 @pytest.mark.parametrize("scenario, index", [("stance_loop", 0), ("double_bump", 2), ("small_slow_stiff", 0),
                                              ("strike_early", 0), ("strike_late", 1), ("asymmetric", 3),
                                              ("stance_loop_large", 0), ("combined", 0), ("stride_spread_10pct", 0),
-                                             ("walk_speed_change", 1)])
+                                             ("walk_speed_change", 0), ("walk_speed_change", 1)])
 def test_fused_meets_the_targets_where_it_calibrates(scenario, index):
     _, cal, ev = case_frames(scenario, index)
     c = calibrate_phase(strides_of(cal), centre="monotone")
@@ -138,12 +138,11 @@ def test_day_to_day_targets(scenario, index):
 
 
 KNOWN_GAPS = {
-    ("stance_loop_large", 1): "4.3 % max (mean 0.79 %) at 89 % of the second stride, where phi swings near the "
+    ("stance_loop_large", 1): "4.3 % max (mean 0.68 %) at 89 % of the second stride, where phi swings near the "
                               "moved centre (the map's spread there is learned from that stride on)",
-    ("small_irregular", 0): "6.3 % max, mean 1.11 %, at 61 % of a stride: the map's own error is 4-5 % (sd) in "
-                            "stance and the stride's velocity tells its pace to about 5 %",
-    ("walk_speed_change", 0): "5.5 % max at 58 % of the stride in which the walk slows by 12 %: the period filter "
-                              "takes a change of speed up only after two strides",
+    ("small_irregular", 0): "5.8 % max, mean 1.11 %, at 47 % of a stride 7 % longer than the recent ones: the "
+                            "map's own error is 4-5 % (sd) in stance and the stride's velocity tells its pace to "
+                            "about 5 %",
 }
 
 

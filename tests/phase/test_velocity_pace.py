@@ -56,6 +56,30 @@ def test_the_amplitude_and_the_sensor_mounting_do_not_move_it():
     assert got is not None and abs(got - 1.1) < 0.01
 
 
+def walked(vp: VelocityPace, amplitude: float) -> VelocityPace:
+    """One stride at the expected pace with the velocity scaled by `amplitude`, then its heel strike."""
+    pace_at(vp, lambda q: amplitude * shank_velocity(np.array(q)), 1.0, 0.99)
+    vp.learn(1.0)
+    vp.restart()
+    return vp
+
+
+def stance_drift(pace: float, amplitude: float, drift_dps: float):
+    """A stride at `pace` whose stance velocity drifts from the template by `drift_dps` per stride (another shape)."""
+    return lambda q: float(amplitude * pace * (shank_velocity(np.array(q)) + drift_dps * (q - 0.15)))
+
+
+@pytest.mark.parametrize("drift", [-60.0, 60.0])
+def test_after_a_stride_the_walks_amplitude_tells_the_pace_in_stance(drift):
+    """In stance a stretched stride and a stronger one look alike to the shape; a shank that sweeps the same
+    angle in a shorter stride turns faster. The free fit of the first stride is fooled by the drift; once a stride
+    has shown the walk's amplitude (0.8 here: a tilted sensor), it is not."""
+    free = pace_at(VelocityPace(*template()), stance_drift(1.12, 0.8, drift), 1.12, 0.3)
+    held = pace_at(walked(VelocityPace(*template()), 0.8), stance_drift(1.12, 0.8, drift), 1.12, 0.3)
+    assert free is not None and held is not None
+    assert abs(held - 1.12) < 0.03 < abs(free - 1.12)
+
+
 def test_points_that_vary_from_stride_to_stride_count_less():
     """Today's stride has a backward bump at 10-20 % the calibration saw only sometimes (a stance loop)."""
     q = np.arange(POINTS) / POINTS
@@ -88,7 +112,10 @@ def test_the_walks_own_bias_and_spread_are_learned_from_its_strides():
     late = 1.0 / 1.04
     reads = []
     for stride in range(LEARNED_AFTER_STRIDES + 2):
-        assert vp.bias == 0.0 if stride < LEARNED_AFTER_STRIDES else abs(vp.bias - (reads[0] - 1.0)) < 0.005
+        if stride < LEARNED_AFTER_STRIDES:
+            assert vp.bias == 0.0
+        else:  # the mean of the strides' reads (gain 1/n), whatever the amplitude held from stride 2 on did
+            assert vp.bias == pytest.approx(float(np.mean(reads)) - 1.0, abs=1e-9) and vp.bias < -0.02
         reads.append(pace_at(vp, lambda q: shank_velocity(np.array(q * late)), 1.0, 0.5 + 1.0 / (RATE * PERIOD)))
         vp.learn(1.0)
         vp.restart()

@@ -6,10 +6,13 @@ moves phi by as much as a change of cadence does. The tibia velocity is blind to
 reach it; a tilt scales it by cos(tilt), which the free amplitude below absorbs), and it runs faster in a faster
 stride: matched against the calibration's mean velocity over the stride, its time scale is the pace. Each tick adds
 the current velocity to one weighted least-squares fit per pace hypothesis (v_today(tau) ~ a x template(pace x tau
-/ T), amplitude a free, as the speed changes the excursion too), each point weighted by how much the velocity there
-varied from stride to stride at calibration (a stance loop's bump, which comes and goes, counts little); the best
-hypothesis, refined by a parabola through its neighbours, is the pace. Per tick: PACE_GRID's ten table look-ups
-and multiply-adds, nothing allocated.
+/ T)), each point weighted by how much the velocity there varied from stride to stride at calibration (a stance
+loop's bump, which comes and goes, counts little); the best hypothesis, refined by a parabola through its
+neighbours, is the pace. The amplitude a is free in the walk's first stride (another day: the speed changes the
+excursion, a tilted sensor scales the rate). From then on it is held near a0 x pace, a0 learned from the walk's
+completed strides: the shank sweeps about the same angle in a shorter stride, so it turns faster, and in stance,
+where the velocity's shape barely tells a stretched stride from a stronger one, that is the better cue. Per tick:
+PACE_GRID's ten table look-ups and multiply-adds, nothing allocated.
 """
 
 from __future__ import annotations
@@ -30,15 +33,20 @@ LEARNED_AFTER_STRIDES = 5
 """From this many compared strides on, the walk's own bias and spread of the estimate replace the fixed 7 %."""
 LEARN_GAIN = 0.15
 """Share of the way each compared stride moves the learned bias and spread (1/n for the first strides)."""
-LEARNED_SD_FLOOR = 0.04
+LEARNED_SD_FLOOR = 0.03
 """The learned spread is never taken below this (a few agreeing strides prove little)."""
+AMPLITUDE_PRIOR_SAMPLES = 300.0
+"""Weight of the walk's amplitude (a0 x pace) in each fit, as this many samples of the mean template point: at 220 Hz
+about 1.4 s, so in stance it dominates and by swing the velocity's shape has its say."""
+AMPLITUDE_GAIN = 0.2
+"""Share of the way each completed stride moves the learned amplitude a0 (1/n for the first strides)."""
 
 
 class VelocityPace:
     """Pace hypotheses fitted to one stride's tibia velocity; `restart` at every heel strike."""
 
-    __slots__ = ("_at_learn", "_bias", "_compared", "_cost", "_frozen", "_n", "_pace", "_spread_sq", "_sxx",
-                 "_sxy", "_syy", "_tpl", "_w")
+    __slots__ = ("_a0", "_amplitude_strides", "_at_learn", "_bias", "_compared", "_cost", "_frozen", "_n",
+                 "_pace", "_prior", "_prior_weight", "_spread_sq", "_sxx", "_sxy", "_syy", "_tpl", "_w")
 
     def __init__(self, template_dps: tuple[float, ...], spread_dps: tuple[float, ...]) -> None:
         if len(spread_dps) != len(template_dps) or not template_dps:
@@ -50,6 +58,14 @@ class VelocityPace:
         self._w = [x / mean for x in w] + [w[0] / mean]
         """Weight of each template point: the inverse of its stride-to-stride variance (mean 1)."""
         self._n = len(template_dps)
+        mean_point = sum(self._w[i] * self._tpl[i] * self._tpl[i] for i in range(self._n)) / self._n
+        self._prior_weight = AMPLITUDE_PRIOR_SAMPLES * mean_point
+        """The amplitude prior's weight once a0 is learned (in the fits' units: weighted squared template)."""
+        self._prior = 0.0
+        """The weight in use this stride: 0 (amplitude free) until a stride of this walk has shown a0."""
+        self._a0 = 1.0
+        """Amplitude of today's velocity against the template at pace 1 (a tilt, another speed: not 1)."""
+        self._amplitude_strides = 0
         k = len(PACE_GRID)
         self._sxy = [0.0] * k
         self._sxx = [0.0] * k
@@ -80,6 +96,7 @@ class VelocityPace:
         """The stride just ended was walked at `pace` (the expected period over its own): how far off the
         estimate was at LEARN_AT. Why: how well the velocity tells the pace depends on the patient (a stance loop
         that comes and goes, a small portrait) and on the day; the walk itself shows it."""
+        self._learn_amplitude(pace)
         if self._at_learn is None:
             return
         self._compared += 1
@@ -88,6 +105,16 @@ class VelocityPace:
         self._bias += gain * (e - self._bias)
         d = e - self._bias
         self._spread_sq += gain * (d * d - self._spread_sq)
+
+    def _learn_amplitude(self, pace: float) -> None:
+        """a0 from the fit nearest the stride's pace, with its sums as they were when the fits stopped."""
+        j = min(range(len(PACE_GRID)), key=lambda k: abs(PACE_GRID[k] - pace))
+        if self._sxx[j] <= 0.0:
+            return
+        self._amplitude_strides += 1
+        n = self._amplitude_strides
+        gain = 1.0 / n if n * AMPLITUDE_GAIN < 1.0 else AMPLITUDE_GAIN
+        self._a0 += gain * (self._sxy[j] / self._sxx[j] / pace - self._a0)
 
     def restart(self) -> None:
         """A heel strike: a new stride begins."""
@@ -99,6 +126,7 @@ class VelocityPace:
         self._pace = None
         self._frozen = False
         self._at_learn = None
+        self._prior = self._prior_weight if self._amplitude_strides else 0.0
 
     def observe(self, progress: float, velocity_dps: float) -> float | None:
         """Add one sample at `progress` (share of the expected period since heel strike); the pace so far.
@@ -114,6 +142,7 @@ class VelocityPace:
             self._frozen = True
             return self._pace
         sxy, sxx, syy, costs, weight = self._sxy, self._sxx, self._syy, self._cost, self._w
+        prior, a0 = self._prior, self._a0
         v = velocity_dps
         best = 0
         best_cost = 0.0
@@ -126,7 +155,12 @@ class VelocityPace:
             sxy[j] += w * x * v
             sxx[j] += w * x * x
             syy[j] += w * v * v
-            c = syy[j] - sxy[j] * sxy[j] / sxx[j] if sxx[j] > 0.0 else syy[j]
+            if prior > 0.0:  # min over a of the residual + prior x (a - a0 x r)^2
+                m = a0 * r
+                q = sxy[j] + prior * m
+                c = syy[j] + prior * m * m - q * q / (sxx[j] + prior)
+            else:
+                c = syy[j] - sxy[j] * sxy[j] / sxx[j] if sxx[j] > 0.0 else syy[j]
             costs[j] = c
             if j == 0 or c < best_cost:
                 best, best_cost = j, c
