@@ -13,7 +13,7 @@ import pytest
 
 from pvitune.device.launch import DeviceProcess, spawn_device
 
-from ..common import Dashboard, Demo, demo_process, open_dashboard
+from ..common import Dashboard, open_dashboard
 
 
 @pytest.fixture(scope="module")
@@ -34,9 +34,3 @@ def dashboard(sim_device: DeviceProcess, profiles_dir: Path) -> Iterator[Dashboa
     d = open_dashboard(sim_device.endpoint, sim_device.device_id, profiles_dir)
     yield d
     d.app.close()
-
-
-@pytest.fixture(scope="session")
-def demo(calibrated_profile: Path) -> Iterator[Demo]:
-    """`pvitune demo --no-browser` on a free port, its profiles folder the private copy's (the suite saves into it)."""
-    yield from demo_process(["--profile", str(calibrated_profile), "--profiles", str(calibrated_profile.parent)])

@@ -21,10 +21,11 @@ def device(calibrated_profile: Path) -> Iterator[Device]:
     d.stop()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def demo(calibrated_profile: Path) -> Iterator[Demo]:
     """`pvitune demo --no-browser` on a free port, as a user runs it; its profiles folder the private copy's (the
-    dashboard keeps every push in the active profile: never the source tree's)."""
+    dashboard keeps every push in the active profile: never the source tree's). Stopped when this folder's tests
+    are done: its device, dashboard and open tab would cost the rest of the suite about half a core."""
     running = None
     for running in demo_process(["--profile", str(calibrated_profile), "--profiles", str(calibrated_profile.parent)]):
         yield running
