@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 import viser
-from websockets.exceptions import InvalidStatus
+from websockets.exceptions import ConnectionClosedError, InvalidStatus
 from websockets.sync.client import connect
 
 from pvitune.dashboard.server import Gate, secure_viser_server
@@ -54,7 +54,10 @@ def _get(url: str, ca: Path, cookie: str | None = None) -> tuple[int, dict[str, 
         return exc.code, dict(exc.headers)
 
 
-def _websocket(port: int, ca: Path, cookie: str | None) -> str:
+def _websocket(port: int, ca: Path, cookie: str | None, attempts: int = 2) -> str:
+    """'open' or the HTTP status the server refused with. An opening that got no HTTP answer at all (the connection
+    closed or timed out mid-handshake: seen twice in CI under load, never reproduced alone) is tried once more, as
+    the browser's viser client reconnects; a refusal is never retried."""
     try:
         with connect(f"wss://127.0.0.1:{port}", ssl=_trusting(ca), origin=f"https://127.0.0.1:{port}",
                      additional_headers={"Cookie": cookie} if cookie else None, open_timeout=OPEN_TIMEOUT_S,
@@ -62,6 +65,10 @@ def _websocket(port: int, ca: Path, cookie: str | None) -> str:
             return "open"
     except InvalidStatus as exc:
         return f"HTTP {exc.response.status_code}"
+    except (ConnectionClosedError, TimeoutError):
+        if attempts <= 1:
+            raise
+        return _websocket(port, ca, cookie, attempts - 1)
 
 
 def test_without_the_login_link_everything_is_refused(gated) -> None:  # type: ignore[no-untyped-def]
