@@ -30,7 +30,7 @@ def inside(box: dict | None, viewport: dict) -> bool:
         and box["y"] + box["height"] <= viewport["height"]
 
 
-@pytest.mark.timeout(150)
+@pytest.mark.timeout(300)
 def test_the_reference_label_and_a_suggestion_s_accept_are_in_view_at_1180x820(browser, demo: Demo):
     client = DeviceClient([demo.endpoint], demo.device_id, wait=10.0)
     page = browser.new_page(viewport=SMALL)
@@ -59,7 +59,7 @@ def test_the_reference_label_and_a_suggestion_s_accept_are_in_view_at_1180x820(b
             return accept.is_visible()
 
         card = page.locator("[data-testid=suggestion]").first
-        wait_for(suggested, 40, "a suggestion")
+        wait_for(suggested, 90, "a suggestion")  # the assistant took > 40 s on a machine running 5 x slow
         page.wait_for_timeout(500)  # the card's HTML above it settles
         snapshot(page, "reference_suggestion_1180.png")
         assert "reference: Schwartz 2008" in card.inner_text()

@@ -18,7 +18,7 @@ from pvitune.profiles import load_profile
 from ..common import Demo, demo_process, dismiss_webgl_notice, snapshot, type_into, wait_for
 
 VIEWPORT = {"width": 1440, "height": 900}
-WAIT_S = 20.0
+WAIT_S = 40.0
 STRIP = "[data-testid=status-strip]"
 SHORT_STEPS = {"1 · Phase": {"Strides: at least": "10", "Strides: stop at": "10"},
                "2 · MVA": {"Contractions / muscle": "1", "Contract (s)": "1", "Relax (s)": "1", "Rest first (s)": "1"},
