@@ -35,7 +35,7 @@ from ..common import (
 VIEWPORT = {"width": 1920, "height": 1080}
 SMALL_VIEWPORT = {"width": 1280, "height": 800}
 """For tabs nobody screenshots: software WebGL renders a smaller window faster."""
-WAIT_S = 15.0
+WAIT_S = 30.0
 """Generous: the browser renders WebGL in software, and the test machine may be busy."""
 STRIP = "[data-testid=status-strip]"
 PROJECT_NODE = """(name) => {

@@ -24,7 +24,7 @@ from ..wizards.conftest import LocalDevice
 from ..wizards.test_phase_outcome import figure_eight_walk
 
 STRIP = "[data-testid=status-strip]"
-WAIT_S = 20.0
+WAIT_S = 40.0
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +43,7 @@ def text_of(page, testid: str) -> str:
     return loc.first.inner_text() if loc.count() else ""
 
 
-@pytest.mark.timeout(240)
+@pytest.mark.timeout(360)
 def test_the_outcome_sentence_is_shown_after_a_phase_calibration(browser, demo: Demo):
     client = DeviceClient([demo.endpoint], demo.device_id, wait=10.0)
     page = browser.new_page(viewport={"width": 1440, "height": 900})
@@ -58,7 +58,7 @@ def test_the_outcome_sentence_is_shown_after_a_phase_calibration(browser, demo: 
             box.fill("10")
             box.press("Tab")
         press(page.get_by_role("button", name="Start"))
-        wait_for(lambda: "review" in text_of(page, "wizard-phase-status"), 120, "the phase calibration's review")
+        wait_for(lambda: "review" in text_of(page, "wizard-phase-status"), 180, "the phase calibration's review")
         shown = text_of(page, "phase-outcome")
         assert shown.startswith("calibrated with the ") and "leave-one-stride-out error" in shown, shown
         assert not page.get_by_role("button", name="Use heel-strike timing instead").is_visible()

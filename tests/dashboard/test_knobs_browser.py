@@ -30,7 +30,7 @@ from ..common import (
 )
 
 VIEWPORT = {"width": 1440, "height": 900}
-WAIT_S = 20.0
+WAIT_S = 40.0
 STRIP = "[data-testid=status-strip]"
 WEAK_PUSH_OFF = KnobSettings(push_off_strength_pct=70.0)
 

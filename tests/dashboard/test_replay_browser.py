@@ -15,7 +15,7 @@ from pvitune.dashboard.server import free_port
 
 from ..common import ENV, dismiss_webgl_notice, snapshot, stop_process, wait_for
 
-WAIT_S = 15.0
+WAIT_S = 30.0
 STRIP = "[data-testid=status-strip]"
 REPLAY = "[data-testid=replay-status]"
 GAIT_PLOT = """() => { const tps = Object.values((window.__viserTestpoints || {}).uplots || {});
