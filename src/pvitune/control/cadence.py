@@ -42,6 +42,11 @@ AMPLITUDE_GAIN = 0.2
 """Share of the way each completed stride moves the learned amplitude a0 (1/n for the first strides)."""
 
 
+def _running_gain(n: int, gain: float) -> float:
+    """The n-th stride's share: 1/n (a plain mean) until that falls below `gain`, then `gain` (recent strides)."""
+    return 1.0 / n if n * gain < 1.0 else gain
+
+
 class VelocityPace:
     """Pace hypotheses fitted to one stride's tibia velocity; `restart` at every heel strike."""
 
@@ -95,12 +100,13 @@ class VelocityPace:
     def learn(self, pace: float) -> None:
         """The stride just ended was walked at `pace` (the expected period over its own): how far off the
         estimate was at LEARN_AT. Why: how well the velocity tells the pace depends on the patient (a stance loop
-        that comes and goes, a small portrait) and on the day; the walk itself shows it."""
+        that comes and goes, a small portrait) and on the day; the walk itself shows it. The walk's amplitude a0 is
+        learned here too."""
         self._learn_amplitude(pace)
         if self._at_learn is None:
             return
         self._compared += 1
-        gain = 1.0 / self._compared if self._compared * LEARN_GAIN < 1.0 else LEARN_GAIN
+        gain = _running_gain(self._compared, LEARN_GAIN)
         e = self._at_learn - pace
         self._bias += gain * (e - self._bias)
         d = e - self._bias
@@ -112,8 +118,7 @@ class VelocityPace:
         if self._sxx[j] <= 0.0:
             return
         self._amplitude_strides += 1
-        n = self._amplitude_strides
-        gain = 1.0 / n if n * AMPLITUDE_GAIN < 1.0 else AMPLITUDE_GAIN
+        gain = _running_gain(self._amplitude_strides, AMPLITUDE_GAIN)
         self._a0 += gain * (self._sxy[j] / self._sxx[j] / pace - self._a0)
 
     def restart(self) -> None:
