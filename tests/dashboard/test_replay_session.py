@@ -50,6 +50,25 @@ def test_the_clock_plays_pauses_speeds_up_and_stops_at_the_end():
         player.set_speed(3.0)
 
 
+def test_a_pause_freezes_at_the_newest_sample_delivered_not_at_the_clock():
+    """A refresh that ran just before the pause must be the last picture: samples that fell due between it and the
+    pause are never delivered (in a browser, the replay moved once more after "paused" was shown)."""
+    clock = Clock()
+    player = Player(np.arange(0.0, 10.0, 0.01), clock)
+    clock.now += 1.0
+    assert player.due() == (0, 101)  # t 0.00 .. 1.00 drawn
+    clock.now += 0.3  # the next refresh has not run yet
+    player.pause()
+    assert player.position() == pytest.approx(1.0)
+    assert player.due() == (101, 101)
+    player.play()
+    clock.now += 0.5
+    assert player.due() == (101, 151)  # plays on from the frozen picture, nothing skipped
+    player.seek(5.0)
+    player.pause()  # right after a scrub, before its pre-roll is delivered: at the scrub's position
+    assert player.position() == pytest.approx(5.0)
+
+
 def test_a_scrub_delivers_the_window_before_the_new_position():
     clock = Clock()
     player = Player(np.arange(0.0, 60.0, 0.01), clock)
@@ -80,7 +99,6 @@ def test_the_panels_see_live_frames_and_a_scrub_restarts_the_picture(recording: 
         frame = session.poll()
         assert frame.window["t"].max() == pytest.approx(start + 2.0, abs=0.01)
         session.player.pause()
-        session.poll()  # what was due up to the pause
         frame = session.poll()
         assert frame.streaming and frame.new_samples == []  # frozen, not "no data from the device"
         assert not session.command("set_mode", {"mode": "passive"}).ok

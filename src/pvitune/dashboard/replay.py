@@ -53,6 +53,8 @@ class Player:
         self._anchor_t = float(t[0])
         self._next = 0
         """Index of the next sample to deliver."""
+        self._delivered_t: float | None = None
+        """Recording time of the newest sample delivered since the last scrub (None: none yet)."""
         self.seeks = 0
         """Scrubs so far (each one restarts the session's picture)."""
 
@@ -86,9 +88,12 @@ class Player:
         self._anchor_wall, self._anchor_t = self._clock(), t
 
     def pause(self) -> None:
+        """Freeze at the newest sample already delivered, not at the clock: the picture the clinician paused on is
+        the one that stays (samples due since the last refresh are never drawn after the pause is shown)."""
         with self._lock:
             if not self._paused:
-                self._anchor(self._position(self._clock()))
+                at = self._position(self._clock())
+                self._anchor(at if self._delivered_t is None else min(at, self._delivered_t))
                 self._paused = True
 
     def play(self) -> None:
@@ -120,6 +125,7 @@ class Player:
     def _seek(self, t: float) -> None:
         self._anchor(t)
         self._next = int(np.searchsorted(self.t, t - PREROLL_S, side="left"))
+        self._delivered_t = None
         self.seeks += 1
 
     def due(self) -> tuple[int, int]:
@@ -129,6 +135,8 @@ class Player:
             pos = self._position(now)
             end = int(np.searchsorted(self.t, pos, side="right"))
             start, self._next = self._next, max(self._next, end)
+            if end > start:
+                self._delivered_t = float(self.t[end - 1])
             if not self._paused and pos >= float(self.t[-1]):
                 self._anchor(pos)
                 self._paused = True
