@@ -1,5 +1,6 @@
 """`pvitune dashboard --replay FILE` in a real browser: a recording made by `pvitune trials --record` plays through the
-live panels (the gait plot moves), pause freezes it, the position slider jumps, commands say there is no device."""
+live panels from its start when the tab opens (the gait plot moves), pause freezes it, the position slider jumps,
+commands say there is no device."""
 
 from __future__ import annotations
 
@@ -13,9 +14,8 @@ import pytest
 from pvitune.commands.dashboard import READY_PREFIX
 from pvitune.dashboard.server import free_port
 
-from ..common import ENV, dismiss_webgl_notice, snapshot, stop_process, wait_for
+from ..common import ENV, UI_WAIT_S, dismiss_webgl_notice, new_page, snapshot, stop_process, wait_for
 
-WAIT_S = 30.0
 STRIP = "[data-testid=status-strip]"
 REPLAY = "[data-testid=replay-status]"
 GAIT_PLOT = """() => { const tps = Object.values((window.__viserTestpoints || {}).uplots || {});
@@ -43,19 +43,21 @@ def _t(page) -> float:
 
 
 def test_a_recording_plays_pauses_and_scrubs(browser, replay: str):
-    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page = new_page(browser, viewport={"width": 1280, "height": 800})
     page.goto(replay)
-    page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=30000)
+    page.locator(f"{STRIP}[data-connected='1']").wait_for()
     dismiss_webgl_notice(page)
     status = page.locator(REPLAY)
     assert "pvic.parquet" in status.inner_text() and "no device" in status.inner_text()
     assert page.locator(STRIP).get_attribute("data-mode") == "pvic"
 
+    # The replay waited for this tab: it plays from its start even though the page opened seconds after the server.
+    assert float(status.get_attribute("data-position")) < 10.0
     first = page.evaluate(GAIT_PLOT)
-    wait_for(lambda: page.evaluate(GAIT_PLOT) != first, WAIT_S, "the gait plot to move")
+    wait_for(lambda: page.evaluate(GAIT_PLOT) != first, UI_WAIT_S, "the gait plot to move")
 
     page.get_by_role("button", name="Pause", exact=True).click()
-    page.locator(f"{REPLAY}[data-paused='1']").wait_for(timeout=WAIT_S * 1000)
+    page.locator(f"{REPLAY}[data-paused='1']").wait_for()
     frozen, plot = _t(page), page.evaluate(GAIT_PLOT)
     page.wait_for_timeout(1000)
     assert _t(page) == frozen and page.evaluate(GAIT_PLOT) == plot, "the replay moved while paused"
@@ -64,19 +66,20 @@ def test_a_recording_plays_pauses_and_scrubs(browser, replay: str):
     start = frozen - float(status.get_attribute("data-position"))
     page.get_by_role("slider").first.focus()
     page.keyboard.press("End")  # scrub to the end of the 30 s recording
-    wait_for(lambda: _t(page) > start + 29.0, WAIT_S, "the scrub to the end")
-    wait_for(lambda: page.evaluate(GAIT_PLOT) != plot, WAIT_S, "the gait plot redrawn at the new position")
+    wait_for(lambda: _t(page) > start + 29.0, UI_WAIT_S, "the scrub to the end")
+    if frozen < start + 25.0:  # (a machine slow enough to pause near the end would draw the same picture)
+        wait_for(lambda: page.evaluate(GAIT_PLOT) != plot, UI_WAIT_S, "the gait plot redrawn at the new position")
     assert page.locator(f"{REPLAY}[data-paused='1']").count() == 1  # a scrub does not resume
     page.keyboard.press("Home")
-    wait_for(lambda: _t(page) < start + 1.0, WAIT_S, "the scrub back to the start")
+    wait_for(lambda: _t(page) < start + 1.0, UI_WAIT_S, "the scrub back to the start")
 
     page.get_by_role("button", name="Play", exact=True).click()
     page.get_by_role("button", name="4×").click()
-    page.locator(f"{REPLAY}[data-paused='0'][data-speed='4']").wait_for(timeout=WAIT_S * 1000)
-    wait_for(lambda: _t(page) > start + 4.0, WAIT_S, "the replay to play on")
+    page.locator(f"{REPLAY}[data-paused='0'][data-speed='4']").wait_for()
+    wait_for(lambda: _t(page) > start + 4.0, UI_WAIT_S, "the replay to play on")
 
     page.get_by_role("button", name="PVIC", exact=True).click()  # a command: answered "no device"
-    wait_for(lambda: "replay: no device" in page.locator("[data-testid=mode-result]").inner_text(), WAIT_S,
+    wait_for(lambda: "replay: no device" in page.locator("[data-testid=mode-result]").inner_text(), UI_WAIT_S,
              "the mode refusal")
     snapshot(page, "replay.png")
     page.close()

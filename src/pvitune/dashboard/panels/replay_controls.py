@@ -1,6 +1,8 @@
 """The replay's transport, in the header (always in view): what is being played, pause and play, the speed, and a
 position slider to scrub. Built by `pvitune dashboard --replay FILE` only.
 
+The replay waits, paused at its start, for the first browser tab to connect, then plays: a clinician who opens the
+page a minute after starting `pvitune dashboard --replay` sees the trial from its beginning, not its last frame.
 The slider follows the replay twice a second (a value written from here is not a scrub: its event has no client);
 dragging it is a scrub.
 """
@@ -47,6 +49,14 @@ class ReplayControls(Panel):
         self._play.on_click(self._on_button)
         self._position.on_update(self._on_position)
         self._shown = 0.0
+        self.player.pause()
+        self._first_viewer = True
+        ctx.server.on_client_connect(self._on_connect)
+
+    def _on_connect(self, _client: viser.ClientHandle) -> None:
+        if self._first_viewer:
+            self._first_viewer = False
+            self.player.play()
 
     def _on_button(self, event: viser.GuiEvent) -> None:
         value = event.target.value
