@@ -40,6 +40,21 @@ once ran out before the websocket's 101 arrived. A refusal (403), a reset or a c
 only a server that never answers waits the whole bound."""
 
 
+UI_WAIT_S = 60.0
+"""How long a browser test waits for the page to show something, and Playwright's bound on each action (a click, a
+locator's wait) on the pages `new_page` opens. Every wait returns as soon as its condition holds, so only a failing
+test takes longer. Fresh-clone CI has run on machines about 5 x slow at load 3-5 (the suite's device processes,
+the dashboards and software-WebGL Chromium on 2 cores), where 5-40 s bounds and Playwright's own 30 s ran out
+on pages that were still catching up; this one bound replaced the files' own."""
+
+
+def new_page(opener: Any, **options: Any) -> Any:
+    """`opener.new_page(**options)` (a Playwright browser or context) with UI_WAIT_S as its actions' bound."""
+    page = opener.new_page(**options)
+    page.set_default_timeout(UI_WAIT_S * 1000)
+    return page
+
+
 def wait_for(predicate: Callable[[], object], timeout: float, what: str, interval: float = 0.05) -> object:
     """Poll `predicate` until it returns something truthy; fail naming `what` after `timeout` seconds."""
     deadline = time.monotonic() + timeout

@@ -21,10 +21,12 @@ from pvitune.link import DeviceClient
 
 from ..common import (
     ENV,
+    UI_WAIT_S,
     Demo,
     Device,
     dismiss_webgl_notice,
     input_for,
+    new_page,
     snapshot,
     stop_process,
     type_into,
@@ -35,7 +37,6 @@ from ..common import (
 VIEWPORT = {"width": 1920, "height": 1080}
 SMALL_VIEWPORT = {"width": 1280, "height": 800}
 """For tabs nobody screenshots: software WebGL renders a smaller window faster."""
-WAIT_S = 30.0
 """Generous: the browser renders WebGL in software, and the test machine may be busy."""
 STRIP = "[data-testid=status-strip]"
 PROJECT_NODE = """(name) => {
@@ -57,9 +58,9 @@ def client(demo: Demo) -> Iterator[DeviceClient]:
 
 
 def open_dashboard(browser, url: str, viewport: dict | None = None):
-    page = browser.new_page(viewport=viewport or VIEWPORT)
+    page = new_page(browser, viewport=viewport or VIEWPORT)
     page.goto(url)
-    page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=30000)
+    page.locator(f"{STRIP}[data-connected='1']").wait_for()
     dismiss_webgl_notice(page)
     return page
 
@@ -75,14 +76,14 @@ def shared_page(browser, demo: Demo, client: DeviceClient):
 def page(shared_page):
     """The one dashboard tab most tests use, with no edits pending (tests share one demo)."""
     shared_page.get_by_role("button", name="Revert").click()
-    wait_for(lambda: "No edits" in shared_page.locator("[data-testid=tune-summary]").inner_text(), WAIT_S,
+    wait_for(lambda: "No edits" in shared_page.locator("[data-testid=tune-summary]").inner_text(), UI_WAIT_S,
              "a clean draft")
     return shared_page
 
 
 def _set_mode(page, client: DeviceClient, button: str, mode: str) -> None:
     page.get_by_role("button", name=button, exact=True).click()
-    wait_for(lambda: client.status().get("mode_requested") == mode, WAIT_S, f"mode {mode}")
+    wait_for(lambda: client.status().get("mode_requested") == mode, UI_WAIT_S, f"mode {mode}")
 
 
 # First in the file: it brings its own dashboard and needs no shared tab, so no 1920x1080 tab renders beside its own
@@ -96,15 +97,15 @@ def test_lost_device_is_shown_and_the_dashboard_resynchronises(browser, device: 
     page = None
     try:
         page = wait_for(lambda: _try_open(browser, f"http://127.0.0.1:{port}"), 30, "the dashboard")
-        page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=30000)  # connected first: then lost
+        page.locator(f"{STRIP}[data-connected='1']").wait_for()  # connected first: then lost
         device.proc.kill()  # a crash: no goodbye on the network
         device.proc.wait()
-        page.locator(f"{STRIP}[data-connected='0']").wait_for(timeout=15000)
+        page.locator(f"{STRIP}[data-connected='0']").wait_for()
         assert "DEVICE NOT CONNECTED" in page.locator(STRIP).inner_text()
         snapshot(page, "device_lost.png")
         device.start()
-        page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=15000)
-        wait_for(lambda: page.locator(STRIP).get_attribute("data-version") == "1", WAIT_S, "the restarted config")
+        page.locator(f"{STRIP}[data-connected='1']").wait_for()
+        wait_for(lambda: page.locator(STRIP).get_attribute("data-version") == "1", UI_WAIT_S, "the restarted config")
     finally:
         if page is not None:
             page.close()  # a tab left open would render beside every later browser test
@@ -148,18 +149,18 @@ def test_drag_then_type_then_push_changes_the_device(page, client: DeviceClient)
         page.wait_for_timeout(60)
     page.mouse.up()
     summary = page.locator("[data-testid=tune-summary]")
-    wait_for(lambda: "point 12" in summary.inner_text(), WAIT_S, "the dragged point in the change list")
+    wait_for(lambda: "point 12" in summary.inner_text(), UI_WAIT_S, "the dragged point in the change list")
     type_into(page, "Value (Nm/deg/kg)", "0.1500")
-    wait_for(lambda: "→ 0.1500" in summary.inner_text(), WAIT_S, "the typed value in the change list")
+    wait_for(lambda: "→ 0.1500" in summary.inner_text(), UI_WAIT_S, "the typed value in the change list")
     snapshot(page, "edit_before_push.png")
     page.get_by_role("button", name="Push 1 change to device").click()
     result = page.locator("[data-testid=push-result]")
-    wait_for(lambda: f"Device applied config v{version + 1}" in result.inner_text(), WAIT_S, "the acknowledgement")
+    wait_for(lambda: f"Device applied config v{version + 1}" in result.inner_text(), UI_WAIT_S, "the acknowledgement")
     cfg = client.config()
     assert cfg["version"] == version + 1
     stiffness = cfg["config"]["impedance"]["stiffness"]
     assert stiffness["value"][11] == 0.15
-    wait_for(lambda: page.locator(STRIP).get_attribute("data-version") == str(version + 1), WAIT_S, "strip version")
+    wait_for(lambda: page.locator(STRIP).get_attribute("data-version") == str(version + 1), UI_WAIT_S, "strip version")
     # The controller now uses the new curve: telemetry K(s) = curve(gait %) x body mass.
     expected = PeriodicCurve(stiffness["pct"], stiffness["value"])
     mass = cfg["config"]["body_mass_kg"]
@@ -187,13 +188,13 @@ def test_drag_then_type_then_push_changes_the_device(page, client: DeviceClient)
 def test_refused_push_shows_the_devices_error_and_keeps_the_edit(page, client: DeviceClient):
     type_into(page, "Value (Nm/deg/kg)", "0.0450")
     summary = page.locator("[data-testid=tune-summary]")
-    wait_for(lambda: "→ 0.0450" in summary.inner_text(), WAIT_S, "the edit")
+    wait_for(lambda: "→ 0.0450" in summary.inner_text(), UI_WAIT_S, "the edit")
     version = client.config()["version"]
     assert client.set_config({"passive": {"damping": 0.07}}, expected_version=version)["ok"]  # someone else
-    wait_for(lambda: "config changed" in summary.inner_text(), WAIT_S, "the stale warning")
+    wait_for(lambda: "config changed" in summary.inner_text(), UI_WAIT_S, "the stale warning")
     page.get_by_role("button", name="Push 1 change to device").click()
     result = page.locator("[data-testid=push-result]")
-    wait_for(lambda: "refused" in result.inner_text(), WAIT_S, "the refusal")
+    wait_for(lambda: "refused" in result.inner_text(), UI_WAIT_S, "the refusal")
     text = result.inner_text()
     assert "stale expected_version" in text and "expected_version" in text and "edits are kept" in text
     assert client.config()["version"] == version + 1  # the refused push changed nothing
@@ -203,7 +204,7 @@ def test_refused_push_shows_the_devices_error_and_keeps_the_edit(page, client: D
     # Values the device would refuse are caught before sending: named field, push disabled.
     page.get_by_role("button", name="Rebase my edits onto the device's", exact=False).click()
     type_into(page, "Value (Nm/deg/kg)", "-0.02")
-    wait_for(lambda: "would refuse" in summary.inner_text(), WAIT_S, "local validation")
+    wait_for(lambda: "would refuse" in summary.inner_text(), UI_WAIT_S, "local validation")
     assert re.search(r"Stiffness K, point 12 at [\d.]+ % \(value\): must be >= 0", summary.inner_text())
     assert page.locator("button", has_text="Push 1 change").is_disabled()
     snapshot(page, "validation_error.png")
@@ -212,16 +213,16 @@ def test_refused_push_shows_the_devices_error_and_keeps_the_edit(page, client: D
 def test_emergency_stop_zeroes_the_torque_and_latches(page, client: DeviceClient):
     _set_mode(page, client, "Passive", "passive")
     page.get_by_role("button", name="EMERGENCY STOP").click()
-    page.locator("[data-testid=estop-result]").wait_for(timeout=15000)
-    wait_for(lambda: client.status().get("estopped"), WAIT_S, "estop on the device")
+    page.locator("[data-testid=estop-result]").wait_for()
+    wait_for(lambda: client.status().get("estopped"), UI_WAIT_S, "estop on the device")
     client.drain_telemetry()
     page.wait_for_timeout(300)
     after = [s for s in client.drain_telemetry() if s.get("mode") == "off"]
     assert after and all(s["torque_cmd_nm"] == 0.0 for s in after)
-    wait_for(lambda: "EMERGENCY STOP" in page.locator(STRIP).inner_text(), WAIT_S, "estop in the status strip")
+    wait_for(lambda: "EMERGENCY STOP" in page.locator(STRIP).inner_text(), UI_WAIT_S, "estop in the status strip")
     snapshot(page, "estop.png")
     _set_mode(page, client, "Passive", "passive")
-    wait_for(lambda: not client.status().get("estopped"), WAIT_S, "estop cleared by choosing a mode")
+    wait_for(lambda: not client.status().get("estopped"), UI_WAIT_S, "estop cleared by choosing a mode")
 
 
 def test_refused_mode_shows_the_devices_reason(page, client: DeviceClient):
@@ -231,7 +232,7 @@ def test_refused_mode_shows_the_devices_reason(page, client: DeviceClient):
     try:
         page.get_by_role("button", name="PVI-HVC", exact=True).click()
         result = page.locator("[data-testid=mode-result]")
-        wait_for(lambda: "refused" in result.inner_text(), WAIT_S, "the mode refusal")
+        wait_for(lambda: "refused" in result.inner_text(), UI_WAIT_S, "the mode refusal")
         assert "EMG calibration" in result.inner_text()
         snapshot(page, "mode_refused.png")
     finally:
@@ -243,12 +244,12 @@ def test_two_tabs_see_one_state(browser, demo: Demo, page):
     try:
         type_into(page, "Value (Nm/deg/kg)", "0.0610")
         other_summary = other.locator("[data-testid=tune-summary]")
-        wait_for(lambda: "→ 0.0610" in other_summary.inner_text(), WAIT_S, "the edit in the second tab")
+        wait_for(lambda: "→ 0.0610" in other_summary.inner_text(), UI_WAIT_S, "the edit in the second tab")
         # The same number in the second tab's box (its text may still read "0.061" until it is redrawn).
         wait_for(lambda: abs(float(input_for(other, "Value (Nm/deg/kg)").input_value() or "nan") - 0.061) < 1e-9,
-                 WAIT_S, "the value in the second tab's box")
+                 UI_WAIT_S, "the value in the second tab's box")
         other.get_by_role("button", name="↶ Undo").click()
-        wait_for(lambda: "No edits" in page.locator("[data-testid=tune-summary]").inner_text(), 5,
+        wait_for(lambda: "No edits" in page.locator("[data-testid=tune-summary]").inner_text(), UI_WAIT_S,
                  "the undo in the first tab")
     finally:
         other.close()
@@ -258,13 +259,14 @@ def test_virtual_patient_controls_reach_the_device(page, client: DeviceClient):
     page.get_by_role("tab", name="Patient").click()
     page.get_by_label("Activity").click()
     page.get_by_role("option", name="Stand quietly").click()
-    wait_for(lambda: page.get_by_label("Activity").input_value() == "Stand quietly", WAIT_S, "the choice shown")
+    wait_for(lambda: page.get_by_label("Activity").input_value() == "Stand quietly", UI_WAIT_S, "the choice shown")
     try:
-        wait_for(lambda: (client.status().get("sim") or {}).get("activity") == "stand", WAIT_S, "the patient to stand")
+        wait_for(lambda: (client.status().get("sim") or {}).get("activity") == "stand", UI_WAIT_S,
+                 "the patient to stand")
     finally:
         page.get_by_label("Activity").click()
         page.get_by_role("option", name="Walk").click()
-        wait_for(lambda: (client.status().get("sim") or {}).get("activity") == "walk", WAIT_S, "walking again")
+        wait_for(lambda: (client.status().get("sim") or {}).get("activity") == "walk", UI_WAIT_S, "walking again")
         page.get_by_role("tab", name="Tune").click()
 
 
@@ -277,7 +279,7 @@ def test_foreign_origin_websocket_is_refused(browser, demo: Demo):
     # A real page from another origin (another local web server) cannot open the dashboard's websocket.
     httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), http.server.SimpleHTTPRequestHandler)
     threading.Thread(target=httpd.serve_forever, daemon=True).start()
-    attacker = browser.new_page()
+    attacker = new_page(browser)
     try:
         attacker.goto(f"http://127.0.0.1:{httpd.server_address[1]}/")
         outcome = attacker.evaluate("""([url, protocol]) => new Promise(done => {

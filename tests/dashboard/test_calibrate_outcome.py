@@ -19,12 +19,11 @@ from pvitune.link import DeviceClient
 from pvitune.profiles import PhaseSteps
 from pvitune.wizards import PhaseWizard
 
-from ..common import Demo, demo_process, dismiss_webgl_notice, wait_for
+from ..common import UI_WAIT_S, Demo, demo_process, dismiss_webgl_notice, new_page, wait_for
 from ..wizards.conftest import LocalDevice
 from ..wizards.test_phase_outcome import figure_eight_walk
 
 STRIP = "[data-testid=status-strip]"
-WAIT_S = 40.0
 
 
 @pytest.fixture(scope="module")
@@ -46,13 +45,13 @@ def text_of(page, testid: str) -> str:
 @pytest.mark.timeout(360)
 def test_the_outcome_sentence_is_shown_after_a_phase_calibration(browser, demo: Demo):
     client = DeviceClient([demo.endpoint], demo.device_id, wait=10.0)
-    page = browser.new_page(viewport={"width": 1440, "height": 900})
+    page = new_page(browser, viewport={"width": 1440, "height": 900})
     try:
         page.goto(demo.url)
-        page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=60000)  # slow to start under load
+        page.locator(f"{STRIP}[data-connected='1']").wait_for()  # slow to start under load
         dismiss_webgl_notice(page)
         page.get_by_role("tab", name="Calibrate").click()  # a tab opens on a pointer, not on a dispatched click
-        page.locator("[data-testid=wizard-phase-status]").wait_for(timeout=60000)  # phase: the first sub-tab
+        page.locator("[data-testid=wizard-phase-status]").wait_for()  # phase: the first sub-tab
         for label in ("Strides: at least", "Strides: stop at"):
             box = page.get_by_label(label, exact=True)
             box.fill("10")
@@ -64,7 +63,7 @@ def test_the_outcome_sentence_is_shown_after_a_phase_calibration(browser, demo: 
         assert not page.get_by_role("button", name="Use heel-strike timing instead").is_visible()
         assert not text_of(page, "wizard-phase-fallback")
         press(page.locator("button", has_text="Accept"))
-        wait_for(lambda: "✔" in text_of(page, "wizard-phase-result"), WAIT_S, "the device's acknowledgement")
+        wait_for(lambda: "✔" in text_of(page, "wizard-phase-result"), UI_WAIT_S, "the device's acknowledgement")
         phase = client.config()["config"]["phase"]
         assert phase["info"]["outcome"] == shown and phase["method"] == "fused"
     finally:

@@ -20,17 +20,18 @@ from pvitune.profiles.update import config_dict, updated_from_config
 from pvitune.tuning.knobs import KnobSettings, apply_knobs
 
 from ..common import (
+    UI_WAIT_S,
     Demo,
     demo_process,
     dismiss_webgl_notice,
     example_profile_copy,
     input_for,
+    new_page,
     snapshot,
     wait_for,
 )
 
 VIEWPORT = {"width": 1440, "height": 900}
-WAIT_S = 40.0
 STRIP = "[data-testid=status-strip]"
 WEAK_PUSH_OFF = KnobSettings(push_off_strength_pct=70.0)
 
@@ -61,7 +62,7 @@ def text_of(page, testid: str) -> str:
     return loc.first.inner_text() if loc.count() else ""
 
 
-def until(page, testid: str, needle: str, timeout: float = WAIT_S) -> str:
+def until(page, testid: str, needle: str, timeout: float = UI_WAIT_S) -> str:
     wait_for(lambda: needle in text_of(page, testid), timeout,
              f"{needle!r} in {testid} (now {text_of(page, testid)!r})")
     return text_of(page, testid)
@@ -84,13 +85,13 @@ def rmse(text: str, name: str) -> tuple[float, float]:
 def test_a_knob_and_an_accepted_suggestion_are_pushed_and_help(browser, weak_demo: Demo, folder: Path):
     started = time.monotonic()
     client = DeviceClient([weak_demo.endpoint], weak_demo.device_id, wait=10.0)
-    page = browser.new_page(viewport=VIEWPORT)
+    page = new_page(browser, viewport=VIEWPORT)
     try:
         page.goto(weak_demo.url)
-        page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=60000)  # slow to start under load
+        page.locator(f"{STRIP}[data-connected='1']").wait_for()  # slow to start under load
         dismiss_webgl_notice(page)
         press(page.get_by_role("button", name="PVIC", exact=True))
-        wait_for(lambda: client.status().get("mode") == "pvic", WAIT_S,
+        wait_for(lambda: client.status().get("mode") == "pvic", UI_WAIT_S,
                  f"PVIC (the dashboard says {text_of(page, 'mode-result')!r})")
         press(page.get_by_role("tab", name="Tune"))
         until(page, "knob-basis", "push-off strength 70 %")

@@ -8,10 +8,9 @@ import pytest
 
 from pvitune.link import DeviceClient
 
-from ..common import Demo, dismiss_webgl_notice, input_for, snapshot, wait_for
+from ..common import UI_WAIT_S, Demo, dismiss_webgl_notice, input_for, new_page, snapshot, wait_for
 
 SMALL = {"width": 1180, "height": 820}
-WAIT_S = 20.0
 
 
 def press(locator) -> None:
@@ -33,18 +32,18 @@ def inside(box: dict | None, viewport: dict) -> bool:
 @pytest.mark.timeout(300)
 def test_the_reference_label_and_a_suggestion_s_accept_are_in_view_at_1180x820(browser, demo: Demo):
     client = DeviceClient([demo.endpoint], demo.device_id, wait=10.0)
-    page = browser.new_page(viewport=SMALL)
+    page = new_page(browser, viewport=SMALL)
     try:
         page.goto(demo.url)
-        page.locator("[data-testid=status-strip][data-connected='1']").wait_for(timeout=60000)
+        page.locator("[data-testid=status-strip][data-connected='1']").wait_for()
         dismiss_webgl_notice(page)
         label = page.locator("[data-testid=reference-label]").first
-        label.wait_for(timeout=20000)
+        label.wait_for()
         assert label.inner_text().startswith("reference: Schwartz 2008 (children), Slow")
         assert label.is_visible() and inside(label.bounding_box(), SMALL)
 
         press(page.get_by_role("button", name="PVIC", exact=True))
-        wait_for(lambda: client.status().get("mode") == "pvic", WAIT_S, "PVIC")
+        wait_for(lambda: client.status().get("mode") == "pvic", UI_WAIT_S, "PVIC")
         version = client.config()["version"]
         set_strides(page, 5)
         button = page.locator("button", has_text="Suggest a change")

@@ -11,8 +11,8 @@ import pytest
 
 from pvitune.link import DeviceClient
 
-from ..common import Demo, snapshot, type_into, wait_for
-from .test_browser import STRIP, WAIT_S, _set_mode, open_dashboard
+from ..common import UI_WAIT_S, Demo, snapshot, type_into, wait_for
+from .test_browser import STRIP, _set_mode, open_dashboard
 
 VIEWPORTS = {"1440x900": {"width": 1440, "height": 900}, "1180x820": {"width": 1180, "height": 820}}
 IN_VIEW = """(q) => { const e = q.startsWith('button=') ?
@@ -68,11 +68,11 @@ def test_header_stays_in_view_when_scrolled_and_text_is_14_px_at_4_5_to_1(browse
         assert not problems, f"text below 14 px or 4.5:1 at {size}: {problems[:12]}"
 
         page.get_by_role("tab", name="Profiles").click()
-        page.get_by_text("History (newest first)").wait_for(timeout=15000)
+        page.get_by_text("History (newest first)").wait_for()
         page.mouse.move(VIEWPORTS[size]["width"] - 150, VIEWPORTS[size]["height"] - 80)
         page.mouse.wheel(0, 3000)
         page.wait_for_timeout(800)
-        page.get_by_text("Duplicate the active profile").wait_for(timeout=5000)
+        page.get_by_text("Duplicate the active profile").wait_for()
         scrolled = page.evaluate("() => document.querySelector('.mantine-ScrollArea-viewport:has("
                                  "[data-testid=status-strip])').scrollTop")
         assert scrolled > 100, "the column did not scroll: the test would prove nothing"
@@ -81,7 +81,7 @@ def test_header_stays_in_view_when_scrolled_and_text_is_14_px_at_4_5_to_1(browse
         mode = client.status()["mode"]
         label = {"passive": "Passive", "pvic": "PVIC", "hvc": "PVI-HVC"}[mode]
         wait_for(lambda: page.evaluate("() => [...document.querySelectorAll('button.pvi-active-mode')]"
-                                       ".map(b => b.innerText.trim())") == [label], WAIT_S, "the active mode filled")
+                                       ".map(b => b.innerText.trim())") == [label], UI_WAIT_S, "the active mode filled")
         scene = page.evaluate("() => document.querySelector('canvas').getBoundingClientRect().width")
         assert scene >= 300, f"the leg and curve editor get only {scene:.0f} px at {size}"
         snapshot(page, f"pinned_header_{size}.png")
@@ -95,11 +95,11 @@ def test_the_keyboard_shortcut_stops_the_device(browser, demo: Demo, client):
         _set_mode(page, client, "Passive", "passive")
         page.locator("canvas").first.click(position={"x": 50, "y": 50}, force=True)  # focus anywhere
         page.keyboard.press("Control+Shift+Space")
-        wait_for(lambda: client.status().get("estopped"), WAIT_S, "the estop from the shortcut")
-        wait_for(lambda: "confirmed" in page.locator("[data-testid=estop-result]").inner_text(), WAIT_S,
+        wait_for(lambda: client.status().get("estopped"), UI_WAIT_S, "the estop from the shortcut")
+        wait_for(lambda: "confirmed" in page.locator("[data-testid=estop-result]").inner_text(), UI_WAIT_S,
                  "the estop's confirmation")
         _set_mode(page, client, "Passive", "passive")
-        wait_for(lambda: not client.status().get("estopped"), WAIT_S, "the latch released")
+        wait_for(lambda: not client.status().get("estopped"), UI_WAIT_S, "the latch released")
     finally:
         page.close()
 
@@ -115,13 +115,13 @@ def test_a_double_click_on_push_is_one_push_and_it_is_kept_in_the_profile(browse
         version = client.config()["version"]
         type_into(page, "Value (Nm/deg/kg)", "0.0410")
         summary = page.locator("[data-testid=tune-summary]")
-        wait_for(lambda: "→ 0.0410" in summary.inner_text(), WAIT_S, "the edit")
+        wait_for(lambda: "→ 0.0410" in summary.inner_text(), UI_WAIT_S, "the edit")
         page.locator("button", has_text="Push 1 change to device").dblclick()
         result = page.locator("[data-testid=push-result]")
-        wait_for(lambda: f"Device applied config v{version + 1}" in result.inner_text(), WAIT_S, "the push")
+        wait_for(lambda: f"Device applied config v{version + 1}" in result.inner_text(), UI_WAIT_S, "the push")
         page.wait_for_timeout(1500)  # a second push would have arrived by now
         assert client.config()["version"] == version + 1, "a double click sent two pushes"
-        wait_for(lambda: "Saved" in result.inner_text(), WAIT_S, "the push kept in the profile")
+        wait_for(lambda: "Saved" in result.inner_text(), UI_WAIT_S, "the push kept in the profile")
         saved = load_profile(calibrated_profile)
         assert saved.config.to_dict()["impedance"]["stiffness"]["value"][0] == 0.041
         assert saved.history[-1].config_version == version + 1 and "point 1" in saved.history[-1].note
@@ -138,15 +138,15 @@ def test_an_earlier_version_is_restored_in_one_click_after_its_diff(browser, dem
                                                             "value": [0.002] * len(before["config"]["impedance"][
                                                                 "damping"]["value"])}}},
                                  expected_version=before["version"])["ok"]
-        wait_for(lambda: page.locator(STRIP).get_attribute("data-version") == str(before["version"] + 1), WAIT_S,
+        wait_for(lambda: page.locator(STRIP).get_attribute("data-version") == str(before["version"] + 1), UI_WAIT_S,
                  "the other push seen")
         page.get_by_text("Earlier versions").click()
         page.get_by_label("Version").click()
         page.get_by_role("option", name=f"v{before['version']}", exact=True).click()
         diff = page.locator("[data-testid=restore-diff]")
-        wait_for(lambda: "impedance.damping" in diff.inner_text(), WAIT_S, "the diff shown before restoring")
+        wait_for(lambda: "impedance.damping" in diff.inner_text(), UI_WAIT_S, "the diff shown before restoring")
         page.get_by_role("button", name=f"Restore v{before['version']} (one push)").click()
-        wait_for(lambda: client.config()["version"] == before["version"] + 2, WAIT_S, "the restore pushed")
+        wait_for(lambda: client.config()["version"] == before["version"] + 2, UI_WAIT_S, "the restore pushed")
         restored = client.config()["config"]
         assert restored["impedance"] == before["config"]["impedance"]
         snapshot(page, "restored_version.png")

@@ -12,9 +12,8 @@ from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
 from pvitune.link import DeviceClient
 
-from ..common import Demo, dismiss_webgl_notice, input_for, snapshot, type_into, wait_for
+from ..common import UI_WAIT_S, Demo, dismiss_webgl_notice, input_for, new_page, snapshot, type_into, wait_for
 
-WAIT_S = 30.0
 """Copying and analysing a trial on a busy 2-core machine, generously."""
 WALK_S = 5.0
 """Long enough for a few complete strides at the virtual patient's Slow pace (1.25 s)."""
@@ -34,28 +33,28 @@ def _card(page, number: int):
 
 def _record(page, number: int) -> None:
     page.get_by_role("button", name="Start trial").click()
-    wait_for(lambda: _card(page, number).get_attribute("data-state") == "recording", WAIT_S,
+    wait_for(lambda: _card(page, number).get_attribute("data-state") == "recording", UI_WAIT_S,
              f"trial {number} recording")
     time.sleep(WALK_S)
     page.get_by_role("button", name="Stop trial").click()
-    wait_for(lambda: _card(page, number).get_attribute("data-state") in ("ready", "failed"), WAIT_S,
+    wait_for(lambda: _card(page, number).get_attribute("data-state") in ("ready", "failed"), UI_WAIT_S,
              f"trial {number}'s results")
     assert _card(page, number).get_attribute("data-state") == "ready", _card(page, number).inner_text()
 
 
 def test_two_trials_compared_and_reported(browser, demo: Demo, client: DeviceClient):
-    page = browser.new_page(viewport={"width": 1280, "height": 800}, accept_downloads=True)
+    page = new_page(browser, viewport={"width": 1280, "height": 800}, accept_downloads=True)
     page.goto(demo.url)
-    page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=60000)  # a loaded machine: software WebGL
+    page.locator(f"{STRIP}[data-connected='1']").wait_for()  # a loaded machine: software WebGL
     with contextlib.suppress(PlaywrightTimeout):  # the notice may go by itself between finding and closing it
         dismiss_webgl_notice(page)
     # the fifth tab wraps onto a second row under a header that redraws 30 times a second: under load a pointer
     # click waits its whole timeout to scroll the tab into a stable place; the keyboard opens it (Enter on the tab)
     page.get_by_role("tab", name="Session").press("Enter")
-    input_for(page, "Trial name").wait_for(state="visible", timeout=WAIT_S * 1000)
+    input_for(page, "Trial name").wait_for(state="visible")
     version = client.config()["version"]
     name_box = input_for(page, "Trial name")
-    wait_for(lambda: f" v{version}" in name_box.input_value(), WAIT_S, "the prefilled trial name")
+    wait_for(lambda: f" v{version}" in name_box.input_value(), UI_WAIT_S, "the prefilled trial name")
     assert name_box.input_value().startswith("Passive") and "Slow" in name_box.input_value()
 
     type_into(page, "Trial name", "Baseline walk")
@@ -73,11 +72,12 @@ def test_two_trials_compared_and_reported(browser, demo: Demo, client: DeviceCli
     assert client.set_config({"impedance": {"stiffness": {
         "pct": stiffness["pct"], "value": [1.2 * v for v in stiffness["value"]]}}})["ok"]
     page.get_by_role("button", name="PVIC", exact=True).click()
-    wait_for(lambda: name_box.input_value().startswith(f"PVIC v{version + 1}"), WAIT_S, "the name to follow the mode")
+    wait_for(lambda: name_box.input_value().startswith(f"PVIC v{version + 1}"), UI_WAIT_S,
+             "the name to follow the mode")
     _record(page, 2)
 
     compare = page.locator("[data-testid=session-compare]")
-    wait_for(lambda: "against" in compare.inner_text(), WAIT_S, "the comparison of the last two trials")
+    wait_for(lambda: "against" in compare.inner_text(), UI_WAIT_S, "the comparison of the last two trials")
     text = compare.inner_text()
     assert "1. Baseline walk" in text and "2. PVIC" in text
     assert "Stiffness curve: changed between" in text and "Mode:" in text
@@ -88,7 +88,7 @@ def test_two_trials_compared_and_reported(browser, demo: Demo, client: DeviceCli
     assert series.count(8) >= 3  # angle, torque, power: gait %, reference, two trials' mean and ±SD
     snapshot(page, "session_tab.png")
 
-    with page.expect_download(timeout=WAIT_S * 1000) as download:
+    with page.expect_download() as download:
         page.get_by_role("button", name="Download the visit report").click()
     report = download.value.path().read_text(encoding="utf-8")
     assert "Ankle prosthesis tuning report" in report

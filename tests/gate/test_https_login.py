@@ -18,7 +18,7 @@ from websockets.sync.client import connect
 from pvitune.dashboard.server import Gate, secure_viser_server
 from pvitune.keystore import Identity, Keystore
 
-from ..common import OPEN_TIMEOUT_S
+from ..common import OPEN_TIMEOUT_S, new_page
 
 
 @pytest.fixture(scope="module")
@@ -103,13 +103,13 @@ def test_a_browser_that_opens_the_link_gets_the_live_dashboard(tmp_path: Path, b
     server.gui.add_markdown("pvitune-gated-page")
     context = browser.new_context(ignore_https_errors=True)  # the clinic's CA is not in Chromium's store here
     try:
-        page = context.new_page()
+        page = new_page(context)
         port = server.get_port()
         response = page.goto(f"https://127.0.0.1:{port}/")
         assert response is not None and response.status == 403
         page.goto(f"https://127.0.0.1:{port}/?login={gate.login_token}")
-        page.get_by_text("pvitune-gated-page").wait_for(timeout=30000)  # drawn over the websocket (wss)
-        other = browser.new_context(ignore_https_errors=True).new_page()
+        page.get_by_text("pvitune-gated-page").wait_for()  # drawn over the websocket (wss)
+        other = new_page(browser.new_context(ignore_https_errors=True))
         assert other.goto(f"https://127.0.0.1:{port}/").status == 403, "another browser has no cookie"
     finally:
         context.close()

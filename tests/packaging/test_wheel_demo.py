@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from ..common import REPO, demo_process
+from ..common import REPO, demo_process, new_page
 
 
 @pytest.fixture(scope="module")
@@ -39,11 +39,11 @@ def test_the_wheel_ships_its_data_and_the_demo_opens_the_example_patient(install
         assert "virtual patient (profile example.yaml)" in demo.output, demo.output
         copy = tmp_path / "state" / "pvitune" / "demo-profiles" / "example.yaml"
         assert copy.is_file(), "the demo's patient is copied to the demo's own profiles folder"
-        page = browser.new_page()
+        page = new_page(browser)
         try:
             page.goto(demo.url)
-            page.locator("[data-testid=status-strip][data-connected='1']").wait_for(timeout=30000)
+            page.locator("[data-testid=status-strip][data-connected='1']").wait_for()
             page.get_by_role("tab", name="Profiles").click()
-            page.get_by_text("Example Patient").first.wait_for(timeout=15000)
+            page.get_by_text("Example Patient").first.wait_for()
         finally:
             page.close()

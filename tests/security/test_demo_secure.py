@@ -9,7 +9,7 @@ from pathlib import Path
 from pvitune.link import keys
 from pvitune.link.session import close_session, open_session
 
-from ..common import demo_process, wait_for
+from ..common import demo_process, new_page, wait_for
 
 
 def test_the_secure_demo_connects_over_mtls_and_leaves_no_keys_behind(browser) -> None:  # type: ignore[no-untyped-def]
@@ -24,10 +24,10 @@ def test_the_secure_demo_connects_over_mtls_and_leaves_no_keys_behind(browser) -
             assert not list(plain.liveliness().get(keys.ALIVE_ANY, timeout=1.0))
         finally:
             close_session(plain)
-        page = browser.new_page()
+        page = new_page(browser)
         try:
             page.goto(demo.url)
-            page.locator("[data-testid=status-strip][data-connected='1']").wait_for(timeout=30000)
+            page.locator("[data-testid=status-strip][data-connected='1']").wait_for()
         finally:
             page.close()
     wait_for(lambda: set(Path("/tmp").glob("pvitune-demo-keys-*")) == before, 5, "the temporary keystore removed")

@@ -15,10 +15,9 @@ import pytest
 from pvitune.link import DeviceClient
 from pvitune.profiles import load_profile
 
-from ..common import Demo, demo_process, dismiss_webgl_notice, snapshot, type_into, wait_for
+from ..common import UI_WAIT_S, Demo, demo_process, dismiss_webgl_notice, new_page, snapshot, type_into, wait_for
 
 VIEWPORT = {"width": 1440, "height": 900}
-WAIT_S = 40.0
 STRIP = "[data-testid=status-strip]"
 SHORT_STEPS = {"1 · Phase": {"Strides: at least": "10", "Strides: stop at": "10"},
                "2 · MVA": {"Contractions / muscle": "1", "Contract (s)": "1", "Relax (s)": "1", "Rest first (s)": "1"},
@@ -42,7 +41,7 @@ def text_of(page, testid: str) -> str:
     return loc.first.inner_text() if loc.count() else ""
 
 
-def until(page, testid: str, needle: str, timeout: float = WAIT_S) -> None:
+def until(page, testid: str, needle: str, timeout: float = UI_WAIT_S) -> None:
     wait_for(lambda: needle in text_of(page, testid), timeout, f"{needle!r} in {testid}")
 
 
@@ -54,8 +53,8 @@ def number(page, label: str, value: str) -> None:
 
 def mode(page, client: DeviceClient, button: str, wire: str) -> None:
     page.get_by_role("button", name=button, exact=True).click()
-    wait_for(lambda: client.status().get("mode") == wire, WAIT_S, f"mode {wire}")
-    wait_for(lambda: page.locator("button.pvi-active-mode").inner_text().strip() == button, WAIT_S,
+    wait_for(lambda: client.status().get("mode") == wire, UI_WAIT_S, f"mode {wire}")
+    wait_for(lambda: page.locator("button.pvi-active-mode").inner_text().strip() == button, UI_WAIT_S,
              f"{button} shown active")
 
 
@@ -65,7 +64,7 @@ def calibrate(page, tab: str, kind: str, timeout: float) -> None:
         number(page, label, value)
     page.get_by_role("button", name="Start").click()
     prompt = page.locator("[data-testid=patient-prompt]")
-    prompt.wait_for(timeout=WAIT_S * 1000)  # full screen, left of the control column, while it records
+    prompt.wait_for()  # full screen, left of the control column, while it records
     height = page.evaluate("() => { const e = document.querySelector('[data-testid=patient-prompt]');"
                            " return e ? e.getBoundingClientRect().height : 0; }")  # redrawn every second
     assert height >= 0.9 * VIEWPORT["height"], f"the patient prompt is {height} px high"
@@ -81,10 +80,10 @@ def calibrate(page, tab: str, kind: str, timeout: float) -> None:
 def test_a_whole_visit_keeps_every_calibration_and_the_tuning(browser, demo: Demo, folder: Path):
     started = time.monotonic()
     client = DeviceClient([demo.endpoint], demo.device_id, wait=10.0)
-    page = browser.new_page(viewport=VIEWPORT)
+    page = new_page(browser, viewport=VIEWPORT)
     try:
         page.goto(demo.url)
-        page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=30000)
+        page.locator(f"{STRIP}[data-connected='1']").wait_for()
         dismiss_webgl_notice(page)
 
         # A new profile; a body mass out of range is refused with its reason, not clamped.
@@ -134,8 +133,8 @@ def test_a_whole_visit_keeps_every_calibration_and_the_tuning(browser, demo: Dem
             until(page, "profile-outcome", "Saved")
         snapshot(page, "visit_profiles.png")
         page.reload()
-        page.locator(f"{STRIP}[data-connected='1']").wait_for(timeout=30000)
-        wait_for(lambda: page.locator(STRIP).get_attribute("data-version") == str(version + 1), WAIT_S,
+        page.locator(f"{STRIP}[data-connected='1']").wait_for()
+        wait_for(lambda: page.locator(STRIP).get_attribute("data-version") == str(version + 1), UI_WAIT_S,
                  "the version after the reload")
         page.get_by_role("tab", name="Profiles").click()
         until(page, "profile-active", "runs this profile's config")
