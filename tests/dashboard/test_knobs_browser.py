@@ -81,7 +81,7 @@ def rmse(text: str, name: str) -> tuple[float, float]:
     return float(m.group(1)), float(m.group(2))
 
 
-@pytest.mark.timeout(240)
+@pytest.mark.timeout(420)
 def test_a_knob_and_an_accepted_suggestion_are_pushed_and_help(browser, weak_demo: Demo, folder: Path):
     started = time.monotonic()
     client = DeviceClient([weak_demo.endpoint], weak_demo.device_id, wait=10.0)
@@ -99,7 +99,7 @@ def test_a_knob_and_an_accepted_suggestion_are_pushed_and_help(browser, weak_dem
 
         # Walk, Suggest: shown, not pushed.
         button = page.locator("button", has_text="Suggest")
-        wait_for(lambda: "(15 of 15" in button.inner_text(), 45, "15 strides in PVIC")
+        wait_for(lambda: "(15 of 15" in button.inner_text(), 2 * UI_WAIT_S, "15 strides in PVIC")
         press(button)
         card = until(page, "suggestion", "Suggested:")
         assert "Torque RMSE" in card and "Likely to improve" in card
@@ -116,7 +116,7 @@ def test_a_knob_and_an_accepted_suggestion_are_pushed_and_help(browser, weak_dem
         until(page, "push-result", f"Device applied config v{version + 1}")
         assert client.config()["version"] == version + 1
         until(page, "suggestion-check", "Checking")
-        check = until(page, "suggestion-check", "After", timeout=45)
+        check = until(page, "suggestion-check", "After", timeout=2 * UI_WAIT_S)  # strides to walk, then the check
         snapshot(page, "suggestion_checked_1440.png")
         before, after = rmse(check, "Torque RMSE")
         assert after < before, check

@@ -29,7 +29,7 @@ def inside(box: dict | None, viewport: dict) -> bool:
         and box["y"] + box["height"] <= viewport["height"]
 
 
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(420)
 def test_the_reference_label_and_a_suggestion_s_accept_are_in_view_at_1180x820(browser, demo: Demo):
     client = DeviceClient([demo.endpoint], demo.device_id, wait=10.0)
     page = new_page(browser, viewport=SMALL)
@@ -47,18 +47,22 @@ def test_the_reference_label_and_a_suggestion_s_accept_are_in_view_at_1180x820(b
         version = client.config()["version"]
         set_strides(page, 5)
         button = page.locator("button", has_text="Suggest a change")
-        wait_for(lambda: "(5 of 5" in button.inner_text(), 40, f"5 strides in PVIC ({button.inner_text()!r})")
+        wait_for(lambda: "(5 of 5" in button.inner_text(), UI_WAIT_S, f"5 strides in PVIC ({button.inner_text()!r})")
         accept = page.locator("button", has_text="Accept & push")
 
         def suggested() -> bool:
-            """Suggest; the button counts the stride the mode changed in, the assistant may not yet."""
+            """Suggest until a suggestion is shown: the button counts the stride the mode changed in, the assistant
+            may not yet (it asks for one more stride). Never again once one is shown: a new click starts over, and
+            on a slow machine (a suggestion in 2-3 s) clicking every 1.5 s never let one be seen."""
+            if accept.is_visible():
+                return True
             if not button.is_disabled():
                 press(button)
             page.wait_for_timeout(1500)
             return accept.is_visible()
 
         card = page.locator("[data-testid=suggestion]").first
-        wait_for(suggested, 90, "a suggestion")  # the assistant took > 40 s on a machine running 5 x slow
+        wait_for(suggested, 2 * UI_WAIT_S, "a suggestion")
         page.wait_for_timeout(500)  # the card's HTML above it settles
         snapshot(page, "reference_suggestion_1180.png")
         assert "reference: Schwartz 2008" in card.inner_text()

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -17,6 +18,8 @@ from pvitune.dashboard.server import free_port
 from ..common import ENV, UI_WAIT_S, dismiss_webgl_notice, new_page, snapshot, stop_process, wait_for
 
 STRIP = "[data-testid=status-strip]"
+OPENED_LATE_S = 3.0
+"""The tab is opened this long after the replay's server is ready."""
 REPLAY = "[data-testid=replay-status]"
 GAIT_PLOT = """() => { const tps = Object.values((window.__viserTestpoints || {}).uplots || {});
   const gait = tps.find(tp => tp.chart.series.some(s => s.label === 'true (heel strikes)'));
@@ -44,6 +47,8 @@ def _t(page) -> float:
 
 def test_a_recording_plays_pauses_and_scrubs(browser, replay: str):
     page = new_page(browser, viewport={"width": 1280, "height": 800})
+    time.sleep(OPENED_LATE_S)
+    opened = time.monotonic()
     page.goto(replay)
     page.locator(f"{STRIP}[data-connected='1']").wait_for()
     dismiss_webgl_notice(page)
@@ -51,8 +56,20 @@ def test_a_recording_plays_pauses_and_scrubs(browser, replay: str):
     assert "pvic.parquet" in status.inner_text() and "no device" in status.inner_text()
     assert page.locator(STRIP).get_attribute("data-mode") == "pvic"
 
-    # The replay waited for this tab: it plays from its start even though the page opened seconds after the server.
-    assert float(status.get_attribute("data-position")) < 10.0
+    # The replay waited for this tab: it has not played for longer than the tab has been open (a replay that
+    # started with the server would be OPENED_LATE_S further on; the position shown lags the replay, never leads it).
+    assert float(status.get_attribute("data-position")) <= time.monotonic() - opened + 0.5
+
+    # From here the test sets the pace: on a slow machine a test can take longer than the recording lasts at 1x.
+    page.get_by_role("button", name="0.25×").click()
+    page.locator(f"{REPLAY}[data-speed='0.25']").wait_for()
+    slider = page.get_by_role("slider").first
+    slider.focus()
+    page.keyboard.press("Home")  # back to the start (playing on, or still paused if it had reached its end)
+    wait_for(lambda: float(status.get_attribute("data-position")) < 2.0, UI_WAIT_S, "the scrub to the start")
+    if page.locator(f"{REPLAY}[data-paused='1']").count():
+        page.get_by_role("button", name="Play", exact=True).click()
+    page.locator(f"{REPLAY}[data-paused='0']").wait_for()  # two minutes of recording ahead at 0.25x
     first = page.evaluate(GAIT_PLOT)
     wait_for(lambda: page.evaluate(GAIT_PLOT) != first, UI_WAIT_S, "the gait plot to move")
 
@@ -64,11 +81,10 @@ def test_a_recording_plays_pauses_and_scrubs(browser, replay: str):
     assert page.locator(STRIP).get_attribute("data-connected") == "1"  # frozen, not "no data"
 
     start = frozen - float(status.get_attribute("data-position"))
-    page.get_by_role("slider").first.focus()
+    slider.focus()
     page.keyboard.press("End")  # scrub to the end of the 30 s recording
     wait_for(lambda: _t(page) > start + 29.0, UI_WAIT_S, "the scrub to the end")
-    if frozen < start + 25.0:  # (a machine slow enough to pause near the end would draw the same picture)
-        wait_for(lambda: page.evaluate(GAIT_PLOT) != plot, UI_WAIT_S, "the gait plot redrawn at the new position")
+    wait_for(lambda: page.evaluate(GAIT_PLOT) != plot, UI_WAIT_S, "the gait plot redrawn at the new position")
     assert page.locator(f"{REPLAY}[data-paused='1']").count() == 1  # a scrub does not resume
     page.keyboard.press("Home")
     wait_for(lambda: _t(page) < start + 1.0, UI_WAIT_S, "the scrub back to the start")
