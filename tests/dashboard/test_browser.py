@@ -242,15 +242,21 @@ def test_refused_mode_shows_the_devices_reason(page, client: DeviceClient):
 def test_two_tabs_see_one_state(browser, demo: Demo, page):
     other = open_dashboard(browser, demo.url, SMALL_VIEWPORT)
     try:
-        type_into(page, "Value (Nm/deg/kg)", "0.0610")
+        # One update (not typed keys): the undo below must be one step. Typed keys merge into one step only when
+        # they reach the dashboard within TYPING_MERGE_S of each other, and with two tabs of software WebGL on a
+        # slow machine Chromium took about 1 s per key, sometimes over 2 s (the step "0" stayed after the undo).
+        box = input_for(page, "Value (Nm/deg/kg)")
+        box.fill("0.0610")
+        box.press("Tab")
         other_summary = other.locator("[data-testid=tune-summary]")
         wait_for(lambda: "→ 0.0610" in other_summary.inner_text(), UI_WAIT_S, "the edit in the second tab")
         # The same number in the second tab's box (its text may still read "0.061" until it is redrawn).
         wait_for(lambda: abs(float(input_for(other, "Value (Nm/deg/kg)").input_value() or "nan") - 0.061) < 1e-9,
                  UI_WAIT_S, "the value in the second tab's box")
         other.get_by_role("button", name="↶ Undo").click()
-        wait_for(lambda: "No edits" in page.locator("[data-testid=tune-summary]").inner_text(), UI_WAIT_S,
-                 "the undo in the first tab")
+        summary = page.locator("[data-testid=tune-summary]")
+        wait_for(lambda: "No edits" in summary.inner_text(), UI_WAIT_S,
+                 f"the undo in the first tab (it shows {summary.inner_text()!r})")
     finally:
         other.close()
 
