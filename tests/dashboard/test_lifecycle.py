@@ -25,6 +25,13 @@ MAX_STALL_S = 1.0
 waited for the device would stall for REPLY_DELAY_S or more; the busy 2-core test machine stalls ~0.3 s at worst)."""
 
 
+SHORT_WALK = CocontractionSteps(walk_s=5.0, threshold=0.4)
+"""A walk short enough for the test, with a threshold its few strides reliably cross: this test is about the refresh
+loop, not the fit. At the paper's 0.5 the virtual patient's TA envelope peaks at about 0.48 of the example profile's
+MVA in natural walking, so 4.5 s (3-4 strides, the first of them from standing) gave 0-15 samples of the 20 the
+m_TA fit needs; a 30 s walk (the default) gives 90-300."""
+
+
 def _threads() -> dict[int | None, str]:
     return {t.ident: t.name for t in threading.enumerate()}
 
@@ -125,7 +132,7 @@ def test_the_refresh_loop_keeps_drawing_while_a_wizard_starts_and_is_accepted_on
     d = open_dashboard(device.endpoint, device.device_id, tmp_path, client=slow)
     try:
         assert d.keeper.create("slow-link", "Slow Link", 70.0).ok
-        assert d.keeper.set_steps(CalibrationSteps(cocontraction=CocontractionSteps(walk_s=5.0))).ok
+        assert d.keeper.set_steps(CalibrationSteps(cocontraction=SHORT_WALK)).ok
         with viewer(d.app.server.get_port()):
             wait_for(lambda: d.app.frames > 5, 15, "the dashboard drawing for a viewer")
 
