@@ -70,7 +70,10 @@ class SuggestionsPanel(Panel):
         self._suggest.on_click(self._on_suggest)
         self._answer.on_click(self._on_answer)
         self._revert.on_click(lambda _e: self.revert())
-        self._working = threading.Lock()
+        self._suggesting = threading.Lock()
+        """One Suggest at a time: a click while one is worked on asks the same question."""
+        self._checking = threading.Lock()
+        """One background check of a pushed change at a time; a Suggest waits for it (the assistant's lock)."""
         self._busy = False
         self._note = ""
         """A one-line outcome of the last click (refused, pushed), shown under the card."""
@@ -96,16 +99,17 @@ class SuggestionsPanel(Panel):
         self.suggest()
 
     def suggest(self) -> Suggestion | None:
-        """Ask the assistant (about half a second); shows the suggestion, pushes nothing."""
+        """Ask the assistant (about half a second, after a check of the last push if one is running: the button
+        says "Working…" meanwhile, never drops the click); shows the suggestion, pushes nothing."""
         assist, knobs = self.assist, self._knobs()
-        if assist is None or knobs is None or not self._can_tune or not self._working.acquire(blocking=False):
+        if assist is None or knobs is None or not self._can_tune or not self._suggesting.acquire(blocking=False):
             return None
         try:
             self._busy, self._note = True, ""
             return assist.suggest(self.buffer, self._meta, knobs.draft.device_version)
         finally:
             self._busy = False
-            self._working.release()
+            self._suggesting.release()
 
     def _on_answer(self, event: viser.GuiEvent) -> None:
         value = event.target.value
@@ -167,7 +171,7 @@ class SuggestionsPanel(Panel):
         if not self._pusher.busy and knobs.synced_version != self._followed:
             self._followed = knobs.synced_version  # the device changed otherwise: tune from what it runs
             self.assist.follow(knobs.base, knobs.device_settings)
-        if self.assist.check_due(self.buffer) and self._working.acquire(blocking=False):
+        if self.assist.check_due(self.buffer) and self._checking.acquire(blocking=False):
             threading.Thread(target=self._run_check, name="suggestion-check", daemon=True).start()
 
     def _run_check(self) -> None:
@@ -175,7 +179,7 @@ class SuggestionsPanel(Panel):
             assert self.assist is not None
             self.assist.check(self.buffer, self._meta)
         finally:
-            self._working.release()
+            self._checking.release()
 
     @override
     def refresh(self, frame: Frame) -> None:
