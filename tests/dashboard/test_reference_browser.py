@@ -52,17 +52,25 @@ def test_the_reference_label_and_a_suggestion_s_accept_are_in_view_at_1180x820(b
 
         def suggested() -> bool:
             """Suggest until a suggestion is shown: the button counts the stride the mode changed in, the assistant
-            may not yet (it asks for one more stride). Never again once one is shown: a new click starts over, and
-            on a slow machine (a suggestion in 2-3 s) clicking every 1.5 s never let one be seen."""
+            may not yet (it asks for one more stride). Press only a button seen enabled *before* seeing no
+            suggestion: the suggestion and the enabled button arrive together, so that order never presses over a
+            suggestion just shown (a new click starts over). While one is worked on the button says "Working…"
+            and this locator matches nothing: `count()` does not wait for it (`is_disabled()` would, then see it
+            enabled with its suggestion and press again: on a slow machine, a suggestion in 2-3 s, none was ever
+            seen for 120 s, stop 20's CI)."""
+            enabled = button.count() == 1 and button.is_enabled()
             if accept.is_visible():
                 return True
-            if not button.is_disabled():
+            if enabled:
                 press(button)
-            page.wait_for_timeout(1500)
+                page.wait_for_timeout(1500)  # the click reaches the dashboard, which says "Working…"
             return accept.is_visible()
 
         card = page.locator("[data-testid=suggestion]").first
-        wait_for(suggested, 2 * UI_WAIT_S, "a suggestion")
+        try:
+            wait_for(suggested, 2 * UI_WAIT_S, "a suggestion")
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}; the card says {card.inner_text()!r}") from None
         page.wait_for_timeout(500)  # the card's HTML above it settles
         snapshot(page, "reference_suggestion_1180.png")
         assert "reference: Schwartz 2008" in card.inner_text()
