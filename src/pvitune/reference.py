@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cache
@@ -20,6 +21,9 @@ import numpy as np
 import pandas as pd
 
 from .data_files import data_file
+
+_AUTHOR_YEAR = re.compile(r"^([a-z]+)(\d{4})$")
+"""A data set name as author and year: `schwartz2008` is shown as "Schwartz 2008"."""
 
 REFERENCE_PATH_ENV = "PVITUNE_REFERENCE_PATH"
 """Folders (os.pathsep-separated) holding reference files pvitune does not ship."""
@@ -84,10 +88,17 @@ class ReferenceChoice:
             raise ValueError(f"reference band: {self.dataset} has {', '.join(bands)}, not {self.band!r}")
 
     @property
-    def label(self) -> str:
-        """Short text for plots and reports, e.g. `schwartz2008 Slow (children, v* 0.29)`."""
+    def name(self) -> str:
+        """"Schwartz 2008 (children), Slow": the data set as its authors and year, as a clinician cites it."""
         d = dataset(self.dataset)
-        return f"{d.name} {self.band} ({d.population}, v* {d.bands[self.band].dimensionless_speed:.2f})"
+        m = _AUTHOR_YEAR.match(d.name)
+        title = f"{m.group(1).title()} {m.group(2)}" if m else d.name
+        return f"{title} ({d.population}), {self.band}"
+
+    @property
+    def label(self) -> str:
+        """Short text for plots and reports, e.g. `Schwartz 2008 (children), Slow, v* 0.29`."""
+        return f"{self.name}, v* {dataset(self.dataset).bands[self.band].dimensionless_speed:.2f}"
 
     def to_dict(self) -> dict[str, str]:
         return {"dataset": self.dataset, "band": self.band}

@@ -113,5 +113,5 @@ def test_each_trial_names_what_it_was_compared_with(tmp_path):
     rec = sim_trials()["pvic"]
     rec.meta["reference"] = {"dataset": "schwartz2008", "band": "Free"}
     page = render([ReportTrial(analyse(rec, "pvic"), rec.meta, "pvic.parquet")])
-    assert "schwartz2008 Free (children, v* 0.43)" in page
+    assert "Schwartz 2008 (children), Free, v* 0.43" in page
     assert SCHWARTZ2008.citation.split(",")[0] in page

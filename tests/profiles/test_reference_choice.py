@@ -57,7 +57,7 @@ def test_a_reference_round_trips_and_is_chosen_by_dimensionless_speed(minimal: d
     again = parse_profile(text)
     assert to_document(again) == to_document(p) and again.reference == p.reference
     assert yaml.safe_load(text)["user"]["reference"] == {**PAPER_WALK, "dataset": "schwartz2008"}
-    assert "schwartz2008 Slow (children, v* 0.29): 0.8 m/s with a 0.9 m leg, v* 0.27" in summarize(p)
+    assert "Schwartz 2008 (children), Slow, v* 0.29: 0.8 m/s with a 0.9 m leg, v* 0.27" in summarize(p)
     faster = parse_profile(yaml.safe_dump(with_reference(minimal, leg_length_m=0.9, walking_speed_m_s=1.3)))
     assert faster.reference is not None and faster.reference.choice.band == "Free"  # v* 0.44
 

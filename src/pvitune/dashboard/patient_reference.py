@@ -8,7 +8,6 @@ frame.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -16,9 +15,6 @@ from typing import Any
 from ..profiles import PatientReference, Profile
 from ..reference import DEFAULT_DATASET, SPEED_BANDS, ReferenceChoice, available_datasets, choose_reference, dataset
 from .style import MUTED, esc
-
-_AUTHOR_YEAR = re.compile(r"^([a-z]+)(\d{4})$")
-"""A data set name as author and year: `schwartz2008` is shown as "Schwartz 2008"."""
 
 
 @dataclass(frozen=True)
@@ -31,10 +27,7 @@ class ShownReference:
     @property
     def name(self) -> str:
         """"Schwartz 2008 (children), Slow"."""
-        d = dataset(self.choice.dataset)
-        m = _AUTHOR_YEAR.match(d.name)
-        title = f"{m.group(1).title()} {m.group(2)}" if m else d.name
-        return f"{title} ({d.population}), {self.choice.band}"
+        return self.choice.name
 
     @property
     def label(self) -> str:

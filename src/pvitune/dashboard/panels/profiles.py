@@ -238,7 +238,7 @@ class ProfilesPanel(Panel):
 
 
 def _choice_html(leg: float, speed: float, dataset_name: str, profile: Profile | None) -> str:
-    """"v* 0.27 → schwartz2008 Slow (children, v* 0.29)" for the typed values, and what the profile holds."""
+    """"v* 0.27 → Schwartz 2008 (children), Slow, v* 0.29" for the typed values, and what the profile holds."""
     try:
         v_star = dimensionless_speed(speed, leg)
         choice = choose_reference(v_star, dataset_name)

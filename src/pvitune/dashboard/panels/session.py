@@ -57,7 +57,7 @@ def _metric_lines(trial: Trial) -> str:
             ("Peak plantarflexion", fmt(m.peak_plantarflexion_deg, 1, "°")),
             ("Peak push-off torque", fmt(m.peak_torque_nm_per_kg, 2, " Nm/kg")),
             ("Peak power", fmt(m.peak_power_w_per_kg, 2, " W/kg")),
-            ("Reference", f"reference: {trial.analysis.reference.label}")]
+            ("Reference", trial.analysis.reference.label)]
     cells = "".join(f"<span style='color:{MUTED}'>{esc(k)}</span><span data-metric='{esc(k)}'>{esc(v)}</span>"
                     for k, v in rows)
     return f"<div style='display:grid;grid-template-columns:max-content auto;gap:0 10px'>{cells}</div>"
