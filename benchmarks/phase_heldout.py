@@ -191,21 +191,24 @@ def load_irregular():
     return module
 
 
+def data(frame: pd.DataFrame):
+    """A generated recording as `phase_io.WalkData` (what `pvitune phase` reads from a CSV)."""
+    from pvitune.control.gait import strikes_from_flags
+    from pvitune.phase_io import WalkData
+
+    t = frame.t.to_numpy()
+    return WalkData(t, frame.tibia_angle_deg.to_numpy(), frame.tibia_velocity_dps.to_numpy(),
+                    strikes_from_flags(frame.heel_strike.to_numpy()), 220.0)
+
+
 def run_irregular(scenarios: list[str], patients: int) -> dict:
     """Both methods on `patients` generated patients per irregular scenario (in-process, as the CLI computes)."""
     import os
 
     from pvitune.control.calibration_error import CalibrationError
-    from pvitune.control.gait import strikes_from_flags
-    from pvitune.phase_io import WalkData, calibrate_recording, evaluate
+    from pvitune.phase_io import calibrate_recording, evaluate
 
     irregular = load_irregular()
-
-    def data(frame: pd.DataFrame) -> WalkData:
-        t = frame.t.to_numpy()
-        return WalkData(t, frame.tibia_angle_deg.to_numpy(), frame.tibia_velocity_dps.to_numpy(),
-                        strikes_from_flags(frame.heel_strike.to_numpy()), 220.0)
-
     load_before = os.getloadavg()
     out: dict = {}
     for scenario in scenarios:
