@@ -67,16 +67,19 @@ def main() -> None:
                for i, (a, b, c) in enumerate(zip(t[:2000], theta[:2000], vel[:2000]))]
     hvc = tick_times(Controller(cfg, RATE, "hvc"), samples)
     passive = tick_times(Controller(cfg, RATE, "passive"), samples)
-    cal_ms = []
     strides = Strides.from_recording(t, theta, vel, strikes)
-    for _ in range(7):
-        t0 = time.perf_counter()
-        calibrate_phase(strides)
-        cal_ms.append((time.perf_counter() - t0) * 1e3)
+    cal_ms, fused_ms = [], []
+    for _ in range(7):  # alternating: the paper's calibration, then the fused one (+ its cross-validation)
+        for centre, times in (("paper", cal_ms), ("monotone", fused_ms)):
+            t0 = time.perf_counter()
+            calibrate_phase(strides, centre)
+            times.append((time.perf_counter() - t0) * 1e3)
     print(json.dumps({
         "tick_us_median": round(statistics.median(hvc), 3),
         "tick_us_p99": round(float(np.percentile(hvc, 99)), 3),
         "calibration_ms_median": round(statistics.median(cal_ms), 2),
+        "fused_calibration_ms_median": round(statistics.median(fused_ms), 2),
+        "ratio_fused_over_paper_calibration": round(statistics.median(fused_ms) / statistics.median(cal_ms), 2),
         "baseline_passive_tick_us_median": round(statistics.median(passive), 3),
         "ratio_hvc_over_passive": round(statistics.median(hvc) / statistics.median(passive), 3),
         "calibration_strides": len(strides),

@@ -19,7 +19,9 @@ evaluated on 35 s of the use day, in-process through `pvitune.phase_io` (the cod
 refusal rate of each method and, over the patients it calibrated, the median and worst mean/max error; the share of
 calibrated patients meeting mean <= 1.0 % and max <= 4 %; the machine's load average. Overall, as the independent
 check on real recordings counts legs: patients left without an estimate, and patients with one whose max error exceeds
-4 %.
+4 %. And how well the calibration's own figure of the fused estimator (cross-validated on the calibration walk, what
+the Calibrate tab shows as "expected on the device") foretold the use day's (`expected_against_measured`: medians
+[expected, measured], correlations, and the patients over 4 % max by either).
 """
 
 from __future__ import annotations
@@ -222,7 +224,9 @@ def run_irregular(scenarios: list[str], patients: int) -> dict:
                 try:
                     phase = calibrate_recording(cal, None, method)
                     result = evaluate(ev, phase)
-                    rows[method].append((result.mean_abs_error_pct, result.max_abs_error_pct))
+                    q = phase.info["quality"]
+                    rows[method].append((result.mean_abs_error_pct, result.max_abs_error_pct,
+                                         q.get("fused_cv_mean_error_pct"), q.get("fused_cv_max_error_pct")))
                     outcomes[method].append(phase.info.get("outcome", "")[:60])
                 except (CalibrationError, ValueError) as exc:
                     rows[method].append(None)
@@ -239,6 +243,14 @@ def run_irregular(scenarios: list[str], patients: int) -> dict:
                 "meeting_targets": round(sum(r[0] <= 1.0 and r[1] <= 4.0 for r in ok) / len(ok), 3) if ok else None,
                 "per_patient": [None if r is None else [round(r[0], 3), round(r[1], 3)] for r in rows[method]],
             }
+            expected = [r for r in ok if r[3] is not None]
+            if expected:  # what the calibration said the device would do (cross-validated on its own walk)
+                summary[method] |= {
+                    "expected_mean_pct_median": round(float(np.median([r[2] for r in expected])), 3),
+                    "expected_max_pct_median": round(float(np.median([r[3] for r in expected])), 3),
+                    "expected_over_4pct_max": sum(r[3] > 4.0 for r in expected),
+                    "per_patient_expected": [None if r is None or r[3] is None else [round(r[2], 3), round(r[3], 3)]
+                                             for r in rows[method]]}
         out[scenario] = summary
     overall = {}
     for method in METHODS:
@@ -251,6 +263,22 @@ def run_irregular(scenarios: list[str], patients: int) -> dict:
                            "max_pct_median": round(float(np.median([c[1] for c in ok])), 3) if ok else None,
                            "meeting_targets": round(sum(c[0] <= 1.0 and c[1] <= 4.0 for c in ok) / len(ok), 3)
                            if ok else None}
+        pairs = [(c, e) for s in out.values()
+                 for c, e in zip(s[method]["per_patient"], s[method].get("per_patient_expected", []))
+                 if c is not None and e is not None]
+        if len(pairs) > 2:  # how well the calibration's own figure foretold the use day's
+            measured, expected = np.array([c for c, _ in pairs]), np.array([e for _, e in pairs])
+            overall[method]["expected_against_measured"] = {
+                "patients": len(pairs),
+                "median_mean_pct": [round(float(np.median(expected[:, 0])), 3),
+                                    round(float(np.median(measured[:, 0])), 3)],
+                "median_max_pct": [round(float(np.median(expected[:, 1])), 3),
+                                   round(float(np.median(measured[:, 1])), 3)],
+                "correlation_mean": round(float(np.corrcoef(expected[:, 0], measured[:, 0])[0, 1]), 2),
+                "correlation_max": round(float(np.corrcoef(expected[:, 1], measured[:, 1])[0, 1]), 2),
+                "over_4pct_measured_and_expected": int(np.sum((measured[:, 1] > 4) & (expected[:, 1] > 4))),
+                "over_4pct_measured_not_expected": int(np.sum((measured[:, 1] > 4) & (expected[:, 1] <= 4))),
+                "over_4pct_expected_not_measured": int(np.sum((measured[:, 1] <= 4) & (expected[:, 1] > 4)))}
     return {"patients_per_scenario": patients, "scenarios": out, "overall": overall,
             "load_average_before": [round(x, 2) for x in load_before],
             "load_average_after": [round(x, 2) for x in os.getloadavg()]}

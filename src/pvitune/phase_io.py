@@ -16,6 +16,7 @@ import yaml
 from .control.config import ConfigError, PhaseConfig, config_from_dict
 from .control.controller import make_estimator
 from .control.cpc import Strides, calibrate_phase, stride_turns, winds_once
+from .control.estimator import replay
 from .control.filters import moving_average, window_samples
 from .control.gait import circular_error, ground_truth_pct, strikes_from_flags, strikes_from_pressure
 from .control.phase import phase_deg_array
@@ -134,9 +135,7 @@ def estimate(data: WalkData, phase: PhaseConfig) -> np.ndarray:
     phi = phase_deg_array(data.theta, data.thetadot, phase.cpc)
     hs = np.zeros(data.t.size, dtype=bool)
     hs[data.strikes] = True
-    update = est.update
-    return np.array([update(t, p, h, v) for t, p, h, v in
-                     zip(data.t.tolist(), phi.tolist(), hs.tolist(), data.thetadot.tolist())])
+    return np.array(replay(est, data.t.tolist(), phi.tolist(), hs.tolist(), data.thetadot.tolist()))
 
 
 def evaluate(data: WalkData, phase: PhaseConfig) -> Evaluation:

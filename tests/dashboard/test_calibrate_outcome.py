@@ -59,13 +59,18 @@ def test_the_outcome_sentence_is_shown_after_a_phase_calibration(browser, demo: 
         press(page.get_by_role("button", name="Start"))
         wait_for(lambda: "review" in text_of(page, "wizard-phase-status"), 180, "the phase calibration's review")
         shown = text_of(page, "phase-outcome")
-        assert shown.startswith("calibrated with the ") and "leave-one-stride-out error" in shown, shown
+        assert shown.startswith("calibrated with the ") and "the fused estimator cross-validated on this walk: " \
+            in shown, shown
+        expected = text_of(page, "phase-expected")  # the figure of the estimator the device runs, in time too
+        assert " % mean, " in expected and " ms at this stride" in expected and "target" in expected, expected
         assert not page.get_by_role("button", name="Use heel-strike timing instead").is_visible()
         assert not text_of(page, "wizard-phase-fallback")
         press(page.locator("button", has_text="Accept"))
         wait_for(lambda: "✔" in text_of(page, "wizard-phase-result"), UI_WAIT_S, "the device's acknowledgement")
         phase = client.config()["config"]["phase"]
         assert phase["info"]["outcome"] == shown and phase["method"] == "fused"
+        q = phase["info"]["quality"]
+        assert f"{q['fused_cv_mean_error_pct']:.2f} % mean" in expected, (q, expected)
     finally:
         page.close()
         client.close()

@@ -107,6 +107,9 @@ def calibration_quality(config: dict[str, Any]) -> list[tuple[str, str]]:
             if "cv_mean_error_pct" in q:
                 text += (f"; on strides left out of the fit: mean {_num(q['cv_mean_error_pct'])} %, max "
                          f"{_num(q.get('cv_max_error_pct'))} %")
+            if "fused_cv_mean_error_pct" in q:
+                text += (f"; the fused estimator on runs of strides left out of the fit: mean "
+                         f"{_num(q['fused_cv_mean_error_pct'])} %, max {_num(q.get('fused_cv_max_error_pct'))} %")
             if q.get("reversal_fraction"):
                 text += f"; phase ran backwards by up to {100 * q['reversal_fraction']:.1f} % of a turn"
             if q.get("excluded_strides"):

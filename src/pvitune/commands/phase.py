@@ -62,7 +62,10 @@ def _calibrate(args: argparse.Namespace) -> int:
           f"  x0 = {phase.cpc.x0_deg:.3f} deg, y0 = {phase.cpc.y0_dps:.3f} deg/s, k = {phase.cpc.k_s:.5f} s\n"
           f"  map(phi) error: mean {q['mean_error_pct']:.2f} %, max {q['max_error_pct']:.2f} % "
           f"(leave-one-stride-out: mean {q['cv_mean_error_pct']:.2f} %, max {q['cv_max_error_pct']:.2f} %)\n"
-          f"  largest backward travel of phi in a stride: {100 * q['reversal_fraction']:.1f} % of a turn\n"
+          + (f"  fused estimator, cross-validated on the walk: mean {q['fused_cv_mean_error_pct']:.2f} %, "
+             f"max {q['fused_cv_max_error_pct']:.2f} %\n" if phase.method == "fused" and "fused_cv_max_error_pct" in q
+             else "")
+          + f"  largest backward travel of phi in a stride: {100 * q['reversal_fraction']:.1f} % of a turn\n"
           f"  estimator: {phase.method}\n"
           f"  outcome: {phase.info.get('outcome', '')}")
     return 0

@@ -18,7 +18,7 @@ from scipy.optimize import isotonic_regression
 
 from .calibration_error import CalibrationError
 from .config import PhaseConfig
-from .estimator import TIMING_ONLY_PHI_NOISE_DEG
+from .estimator import TIMING_ONLY_PHI_NOISE_DEG, FusedEstimator, FusionNoise, replay
 from .gait import circular_error
 from .phase import CpcParams, PhaseMap, phase_deg_array
 
@@ -85,9 +85,15 @@ class PhaseQuality:
     """Largest backward (counter-clockwise) excursion of phi in one stride, as a share of a turn; 0 is monotone."""
     excluded_strides: int = 0
     """Strides left out because their period was far from the median (a missed or double heel strike)."""
+    fused_cv_mean_error_pct: float | None = None
+    """Mean error of the fused estimator (what the device runs by default) cross-validated on the walk: each third
+    of the strides, in order, estimated causally by a calibration fitted on the other two. None for the paper's
+    method, the timing fallback, or too few strides."""
+    fused_cv_max_error_pct: float | None = None
+    """Its largest error on any sample of those strides."""
 
     def to_dict(self) -> dict[str, float | int]:
-        return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in self.__dict__.items()}
+        return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in self.__dict__.items() if v is not None}
 
 
 @dataclass
@@ -391,8 +397,9 @@ def calibrate_phase(strides: Strides, centre: str = "paper", fallback: str | Non
         c, m, _ = _fit(others, cpc if moved else None)
         cv.append(_errors(c, m, strides.subset([j]))[0])
     cv_err = np.concatenate(cv)
+    fused = _fused_cross_validation(strides, cpc if moved else None) if centre == "monotone" else None
     quality = PhaseQuality(len(strides), float(err.mean()), float(err.max()), float(cv_err.mean()),
-                           float(cv_err.max()), reversal, excluded)
+                           float(cv_err.max()), reversal, excluded, *(fused or (None, None)))
     if quality.mean_error_pct > MAX_FIT_ERROR_PCT:
         message = (f"phase map does not fit: mean gait error {quality.mean_error_pct:.1f} % on the calibration strides "
                    f"(at most {MAX_FIT_ERROR_PCT:.0f} %); the portrait is not monotone enough to map")
@@ -400,24 +407,67 @@ def calibrate_phase(strides: Strides, centre: str = "paper", fallback: str | Non
             return _timing_fallback(strides, cpc, excluded, message)
         raise CalibrationError(f"{message}; or choose the heel-strike timing fallback" if centre == "monotone"
                                else message)
-    periods = strides.periods()
+    expected = (f"the fused estimator cross-validated on this walk: {fused[0]:.1f} % mean, {fused[1]:.1f} % max"
+                if fused else f"leave-one-stride-out error {quality.cv_mean_error_pct:.1f} % mean, "
+                              f"{quality.cv_max_error_pct:.1f} % max")
     if moved:
         outcome = (f"calibrated with the centre moved from the paper's CPC (x0 {paper.x0_deg:.1f} -> {cpc.x0_deg:.1f}"
                    f" deg, y0 {paper.y0_dps:.0f} -> {cpc.y0_dps:.0f} deg/s, k x{cpc.k_s / paper.k_s:.2f}) so that phi "
-                   f"runs backwards at most {100 * reversal:.0f} % of a turn; leave-one-stride-out error "
-                   f"{quality.cv_mean_error_pct:.1f} % mean, {quality.cv_max_error_pct:.1f} % max")
+                   f"runs backwards at most {100 * reversal:.0f} % of a turn; {expected}")
     else:
         outcome = (f"calibrated with the paper's CPC on {quality.strides} strides (phi runs backwards at most "
-                   f"{100 * reversal:.0f} % of a turn); leave-one-stride-out error {quality.cv_mean_error_pct:.1f} % "
-                   f"mean, {quality.cv_max_error_pct:.1f} % max")
+                   f"{100 * reversal:.0f} % of a turn); {expected}")
     if excluded:
         outcome += (f"; {excluded} of {excluded + quality.strides} strides left out (an odd period, or phi not "
                     "winding once around the centre)")
+    stride_s, stride_cv = _stride_timing(strides)
     template, spread = velocity_template(strides)
-    return PhaseCalibration(cpc, pmap, quality, float(np.median(periods)),
-                            float(max(periods.std() / periods.mean(), 0.005)), _phi_noise(cpc, pmap, strides),
+    return PhaseCalibration(cpc, pmap, quality, stride_s, stride_cv, _phi_noise(cpc, pmap, strides),
                             centre="monotone" if moved else "paper", outcome=outcome,
                             velocity_template_dps=template, velocity_spread_dps=spread)
+
+
+def _stride_timing(strides: Strides) -> tuple[float, float]:
+    """Median stride period (s) and the stride-time CV (at least 0.5 %) the fused estimator starts from."""
+    periods = strides.periods()
+    return float(np.median(periods)), float(max(periods.std() / periods.mean(), 0.005))
+
+
+CV_FOLDS = 3
+"""The fused estimator's cross-validation: the strides in this many runs, in walking order."""
+
+
+def _fused_cross_validation(strides: Strides, cpc: CpcParams | None) -> tuple[float, float] | None:
+    """Mean and max error of the fused estimator on each run of strides, in order, from a calibration (the map,
+    and the CPC unless `cpc` is the moved centre) fitted on the others; None if a fold cannot be calibrated.
+
+    Why: the leave-one-stride-out figures are map(phi) alone, the paper's estimator. The device runs the fused one,
+    whose error depends on the walk's own stride-to-stride variation: on a small, irregular portrait it can be
+    twice the map's, elsewhere a third. A run of strides estimated causally from its first heel strike, like a walk
+    begun, is what the patient gets."""
+    n = len(strides)
+    if n < 2 * CV_FOLDS:
+        return None
+    errors = []
+    bounds = np.linspace(0, n, CV_FOLDS + 1).round().astype(int)
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        fitted_on = strides.subset([i for i in range(n) if not lo <= i < hi])
+        held = strides.subset(list(range(lo, hi)))
+        try:
+            c, m, _ = _fit(fitted_on, cpc)
+        except CalibrationError:
+            return None
+        stride_s, stride_cv = _stride_timing(fitted_on)
+        estimator = FusedEstimator(m, stride_s, FusionNoise(_phi_noise(c, m, fitted_on), stride_cv),
+                                   *velocity_template(fitted_on))
+        t = np.concatenate(held.t)
+        strike = np.zeros(t.size, dtype=bool)
+        strike[np.cumsum([0] + [x.size for x in held.t[:-1]])] = True
+        phi = phase_deg_array(np.concatenate(held.theta), np.concatenate(held.thetadot), c)
+        estimate = replay(estimator, t.tolist(), phi.tolist(), strike.tolist(), np.concatenate(held.thetadot).tolist())
+        errors.append(circular_error(np.array(estimate), np.concatenate(held.gait_pct())))
+    err = np.concatenate(errors)
+    return float(err.mean()), float(err.max())
 
 
 def _timing_fallback(strides: Strides, cpc: CpcParams, excluded: int, why: str) -> PhaseCalibration:
@@ -426,9 +476,7 @@ def _timing_fallback(strides: Strides, cpc: CpcParams, excluded: int, why: str) 
     pmap = fit_phase_map(phis, strides.gait_pct())
     errs = np.concatenate(_errors(cpc, pmap, strides))
     _, _, reversal = _winding_and_reversal(phis)
-    periods = strides.periods()
-    cv = float(max(periods.std() / periods.mean(), 0.005))
-    median = float(np.median(periods))
+    median, cv = _stride_timing(strides)
     # what timing alone achieves on these strides (the cv_* figures of a timing calibration)
     timing = np.concatenate([circular_error(np.minimum(100.0 * (t - t[0]) / median, 99.9), g)
                              for t, g in zip(strides.t, strides.gait_pct())])

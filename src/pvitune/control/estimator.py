@@ -13,6 +13,7 @@ that another shoe or a re-donned sensor does not move.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from .cadence import TEMPLATE_RAMP_PCT, VelocityPace
@@ -59,6 +60,14 @@ def circular_delta(a: float, b: float) -> float:
     """Signed a - b on the 100 % circle, in (-50, 50]."""
     d = (a - b) % 100.0
     return d - 100.0 if d > 50.0 else d
+
+
+def replay(estimator: PaperEstimator | FusedEstimator, t: Sequence[float], phi: Sequence[float],
+           heel_strike: Sequence[bool], velocity_dps: Sequence[float]) -> list[float]:
+    """The estimator run over recorded samples one by one, exactly as the device runs it (causal): what
+    `pvitune phase evaluate` and the calibration's cross-validation score."""
+    update = estimator.update
+    return [update(a, b, c, d) for a, b, c, d in zip(t, phi, heel_strike, velocity_dps)]
 
 
 class PaperEstimator:

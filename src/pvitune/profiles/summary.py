@@ -14,6 +14,8 @@ _PHASE_QUALITY: dict[str, Callable[[Any], str]] = {
     "max_error_pct": lambda v: f"max {v:.1f} %",
     "cv_mean_error_pct": lambda v: f"cross-validated {v:.2f} %",
     "cv_max_error_pct": lambda v: f"max {v:.1f} %",
+    "fused_cv_mean_error_pct": lambda v: f"fused estimator cross-validated {v:.2f} %",
+    "fused_cv_max_error_pct": lambda v: f"max {v:.1f} %",
     "reversal_fraction": lambda v: f"phi reversal {100 * v:.1f} % of a turn",
 }
 

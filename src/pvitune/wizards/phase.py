@@ -175,8 +175,10 @@ class PhaseWizard(Wizard):
     def history_note(self) -> HistoryNote:
         r = self.view().result
         timing = " (heel-strike timing fallback)" if r.get("method") == "timing" else ""
+        fused = (f", fused estimator {r['fused_cv_mean_error_pct']:.2f} % mean, {r['fused_cv_max_error_pct']:.1f} % max"
+                 if r.get("method") == "fused" and "fused_cv_max_error_pct" in r else "")
         return HistoryNote(f"phase calibration{timing}: {r.get('strides')} strides, cross-validated error "
-                           f"{r.get('cv_mean_error_pct', float('nan')):.2f} %, reversal "
+                           f"{r.get('cv_mean_error_pct', float('nan')):.2f} %{fused}, reversal "
                            f"{100 * r.get('reversal_fraction', float('nan')):.1f} %")
 
     def portraits(self) -> dict[str, np.ndarray]:

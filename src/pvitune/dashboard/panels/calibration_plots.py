@@ -84,18 +84,24 @@ class PhasePlots(WizardFigures[PhaseWizard]):
         cv = r["cv_mean_error_pct"]
         verdict, colour = (("good", OK) if cv <= 3 else ("usable", WARNING) if cv <= 6 else ("poor", DANGER))
         timing = r.get("method") == "timing"
-        return [("Outcome", f"<span data-testid='phase-outcome'>{esc(str(r.get('outcome', '')))}</span>"),
+        rows = [("Outcome", f"<span data-testid='phase-outcome'>{esc(str(r.get('outcome', '')))}</span>"),
                 ("Estimator", "<b>heel-strike timing</b> (chosen after a refusal)" if timing
                  else esc(str(r.get("method", "")))),
                 ("Strides used", f"{r['strides']}" + (f" ({r['excluded_strides']} odd left out)"
-                                                       if r.get("excluded_strides") else "")),
-                ("Timing error on the walk" if timing else "Cross-validated error",
-                 f"<b style='color:{colour}'>{cv:.2f} %</b> mean, {r['cv_max_error_pct']:.1f} % max · {verdict}"),
-                ("Fit error", f"{r['mean_error_pct']:.2f} % mean, {r['max_error_pct']:.1f} % max"),
-                ("Monotonicity", f"φ runs backwards at most {100 * r['reversal_fraction']:.1f} % of a turn "
-                                 "(refused above 20 %)"),
-                ("CPC", f"x0 {r['x0_deg']:.2f}°, y0 {r['y0_dps']:.1f} °/s, k {r['k_s']:.4f} s"),
-                ("Stride", f"{r['stride_s']:.2f} s")]
+                                                       if r.get("excluded_strides") else ""))]
+        fused = r.get("method") == "fused" and r.get("fused_cv_max_error_pct") is not None
+        if fused:
+            rows.append(("Expected on the device", _expected_html(r)))
+        rows.append(("Timing error on the walk" if timing else "Map alone, cross-validated" if fused
+                     else "Cross-validated error",
+                     f"<b style='color:{colour}'>{cv:.2f} %</b> mean, {r['cv_max_error_pct']:.1f} % max · {verdict}"))
+        return rows + [
+            ("Fit error", f"{r['mean_error_pct']:.2f} % mean, {r['max_error_pct']:.1f} % max"),
+            ("Monotonicity", f"φ runs backwards at most {100 * r['reversal_fraction']:.1f} % of a turn "
+                             "(refused above 20 %)"),
+            ("CPC", f"x0 {r['x0_deg']:.2f}°, y0 {r['y0_dps']:.1f} °/s, k {r['k_s']:.4f} s"),
+            ("Stride", f"{r['stride_s']:.2f} s")]
+
 
     def _show(self, raw: bool, fitted: bool) -> None:
         """Figures appear once they have something to show (an empty chart reads as a broken one)."""
@@ -244,3 +250,21 @@ class CocontractionPlot(WizardFigures[CocontractionWizard]):
         if c:
             detail += f"; lines u_p = m·u_d: m_GAS {c.m_gas:.3g}, m_TA {c.m_ta:.3g}, bisector m0 {c.m0:.3g}"
         self._caption.content = caption("Co-contraction scatter", esc(detail))
+
+
+TARGET_MEAN_PCT = 1.0
+TARGET_MAX_PCT = 4.0
+"""The project's targets for the fused estimator (issue 15): the paper reports 1.6 % mean and 4.8 % max."""
+
+
+def _expected_html(r: dict[str, Any]) -> str:
+    """The fused estimator's cross-validated error, and what its max means in time at this stride period."""
+    mean, peak = r["fused_cv_mean_error_pct"], r["fused_cv_max_error_pct"]
+    within = mean <= TARGET_MEAN_PCT and peak <= TARGET_MAX_PCT
+    colour = OK if within else WARNING
+    ms = 10.0 * peak * r["stride_s"]
+    verdict = ("within the targets" if within else
+               f"above the {TARGET_MEAN_PCT:g} % mean / {TARGET_MAX_PCT:g} % max targets: push-off may come "
+               "early or late by that much; watch the Gait % plot while walking")
+    return (f"<span data-testid='phase-expected'><b style='color:{colour}'>{mean:.2f} %</b> mean, "
+            f"<b style='color:{colour}'>{peak:.1f} %</b> max (≈ {ms:.0f} ms at this stride) · {verdict}</span>")

@@ -272,9 +272,12 @@ def _calibration_line(profile: Profile) -> str:
     parts = []
     if cfg.phase is not None:
         q = cfg.phase.info.get("quality") or {}
-        cv = q.get("cv_mean_error_pct")
+        fused = cfg.phase.method == "fused" and q.get("fused_cv_max_error_pct") is not None
+        cv = q.get("fused_cv_mean_error_pct" if fused else "cv_mean_error_pct")
+        error = (f", expected error {cv:.2f} % mean, {q['fused_cv_max_error_pct']:.1f} % max" if fused
+                 else f", CV error {cv:.2f} %" if cv is not None else "")
         parts.append(badge("phase ✓", OK, title="phase calibration")
-                     + f" {esc(cfg.phase.info.get('date', ''))}" + (f", CV error {cv:.2f} %" if cv is not None else ""))
+                     + f" {esc(cfg.phase.info.get('date', ''))}" + error)
     else:
         parts.append(badge("no phase calibration", WARNING, solid=False))
     if cfg.emg is not None:
