@@ -96,5 +96,6 @@ def test_the_profile_summary_and_the_visit_report_carry_the_figure():
     q = phase.info["quality"]
     report = dict(calibration_quality({"phase": phase.to_dict()}))
     line = next(v for k, v in report.items() if "hase" in k)
-    assert f"the fused estimator on runs of strides left out of the fit: mean {q['fused_cv_mean_error_pct']:.3g}" in line
+    mean = q["fused_cv_mean_error_pct"]
+    assert f"the fused estimator on runs of strides left out of the fit: mean {mean:.3g}" in line
     assert f"fused estimator cross-validated {q['fused_cv_mean_error_pct']:.2f} %" in _figures(q, _PHASE_QUALITY)
