@@ -2,9 +2,10 @@
 refused portrait heel-strike timing is offered (its limits in one line) and only used when clicked.
 
 The browser test walks the virtual patient through a phase calibration against a real demo (device and dashboard
-processes) and reads the sentence on the page and in the pushed config. The virtual patient's portrait is never
-refused, so the refusal's drawing is checked on the tab's own HTML with a wizard fed a figure-eight portrait (the
-wizard-level refusal path is tests/wizards/test_phase_outcome.py).
+processes) and reads the sentence on the page and in the pushed config, once as the paper's patient walks and once
+with a stance loop the paper's CPC refuses (`--gait stance-loop`: the centre is moved). No walkable portrait is
+refused by the moved centre, so the refusal's drawing is checked on the tab's own HTML with a wizard fed a
+figure-eight portrait (the wizard-level refusal path is tests/wizards/test_phase_outcome.py).
 """
 
 from __future__ import annotations
@@ -26,10 +27,11 @@ from ..wizards.test_phase_outcome import figure_eight_walk
 STRIP = "[data-testid=status-strip]"
 
 
-@pytest.fixture(scope="module")
-def demo(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Demo]:
-    """A new, uncalibrated patient."""
-    yield from demo_process(["--new-patient", "--profiles", str(tmp_path_factory.mktemp("outcome-profiles"))])
+@pytest.fixture(scope="module", params=["typical", "stance-loop"])
+def demo(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Demo]:
+    """A new, uncalibrated patient, walking as the paper's patient or with a stance loop the paper's CPC refuses."""
+    yield from demo_process(["--new-patient", "--gait", request.param,
+                             "--profiles", str(tmp_path_factory.mktemp("outcome-profiles"))])
 
 
 def press(locator) -> None:
@@ -44,6 +46,7 @@ def text_of(page, testid: str) -> str:
 
 @pytest.mark.timeout(360)
 def test_the_outcome_sentence_is_shown_after_a_phase_calibration(browser, demo: Demo):
+    stance_loop = "stance-loop" in demo.proc.args
     client = DeviceClient([demo.endpoint], demo.device_id, wait=10.0)
     page = new_page(browser, viewport={"width": 1440, "height": 900})
     try:
@@ -59,8 +62,8 @@ def test_the_outcome_sentence_is_shown_after_a_phase_calibration(browser, demo: 
         press(page.get_by_role("button", name="Start"))
         wait_for(lambda: "review" in text_of(page, "wizard-phase-status"), 180, "the phase calibration's review")
         shown = text_of(page, "phase-outcome")
-        assert shown.startswith("calibrated with the ") and "the fused estimator cross-validated on this walk: " \
-            in shown, shown
+        assert shown.startswith("calibrated with the centre moved" if stance_loop else "calibrated with the ") \
+            and "the fused estimator cross-validated on this walk: " in shown, shown
         expected = text_of(page, "phase-expected")  # the figure of the estimator the device runs, in time too
         assert " % mean, " in expected and " ms at this stride" in expected and "target" in expected, expected
         assert not page.get_by_role("button", name="Use heel-strike timing instead").is_visible()
@@ -69,6 +72,7 @@ def test_the_outcome_sentence_is_shown_after_a_phase_calibration(browser, demo: 
         wait_for(lambda: "✔" in text_of(page, "wizard-phase-result"), UI_WAIT_S, "the device's acknowledgement")
         phase = client.config()["config"]["phase"]
         assert phase["info"]["outcome"] == shown and phase["method"] == "fused"
+        assert phase["info"]["centre"] == "monotone" or not stance_loop
         q = phase["info"]["quality"]
         assert f"{q['fused_cv_mean_error_pct']:.2f} % mean" in expected, (q, expected)
     finally:

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from ..data_files import EXAMPLE_PROFILE, data_file
 from ._errors import CommandError
+from .device import check_gait
 
 DEMO_DEVICE_ID = "demo"
 START_TIMEOUT_S = 30.0
@@ -39,6 +40,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--secure", action="store_true",
                    help="run the link over mTLS with a temporary keystore (device 'demo', clinician "
                         "'demo-clinician'), as on the clinic's network")
+    p.add_argument("--gait", default="typical", metavar="NAME",
+                   help="the virtual patient's walk: typical (default), or stance-loop (the shank rotates 10 deg "
+                        "back in loading response: a stance loop the paper's CPC refuses; with --new-patient, to "
+                        "see what the phase calibration does with it)")
     p.add_argument("--profiles", type=Path, default=None, metavar="DIR",
                    help="the dashboard's folder of patient profiles (default: $XDG_STATE_HOME/pvitune/demo-profiles, "
                         "else ~/.local/state/pvitune/demo-profiles); the device's patient is copied there and opened")
@@ -165,6 +170,7 @@ def run(args: argparse.Namespace) -> int:
     profile = args.profile or (data_file(EXAMPLE_PROFILE) if not args.new_patient else None)
     if profile is not None and not profile.is_file():
         raise CommandError(f"--profile: {profile} does not exist")
+    check_gait(args.gait)
     keys_folder = Path(tempfile.mkdtemp(prefix="pvitune-demo-keys-")) if args.secure else None
     if keys_folder is not None:
         device_keys, laptop_keys = _temporary_keystore(keys_folder)
@@ -175,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
         endpoint = f"tcp/127.0.0.1:{_free_port()}"
         device_identity, dashboard_identity = ("--id", DEMO_DEVICE_ID), ()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    device_cmd = _pvitune("device", "--backend", "sim", *device_identity, "--listen", endpoint,
+    device_cmd = _pvitune("device", "--backend", "sim", *device_identity, "--listen", endpoint, "--gait", args.gait,
                           *(("--profile", str(profile)) if profile else ()))
     profiles = args.profiles or demo_profiles_folder()
     opened = _active_profile(profile, profiles) if profile else None

@@ -53,6 +53,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, metavar="S", help="stop cleanly after S seconds")
     p.add_argument("--stats-json", action="store_true", help="print the loop statistics as one JSON object at exit")
     p.add_argument("--seed", type=int, default=0, help="virtual patient seed (sim backend)")
+    p.add_argument("--gait", default="typical", metavar="NAME",
+                   help="the virtual patient's walk (sim backend): typical (default), or stance-loop (the shank "
+                        "rotates 10 deg back in loading response: a stance loop the paper's CPC refuses)")
     p.add_argument("--osl-config", type=Path, metavar="FILE", help="OSL hardware settings YAML (osl backend)")
     p.add_argument("--record-dir", type=Path, metavar="DIR",
                    help="where recordings (cmd/record_start) are written (default $XDG_STATE_HOME/pvitune/recordings, "
@@ -103,6 +106,18 @@ def _check_network(listen: list[str], connect: list[str], identity: Identity | N
                            "unencrypted, unauthenticated link")
 
 
+def check_gait(gait: str, backend: str = "sim") -> None:
+    """`--gait`: a walk of the virtual patient, so only with the sim backend (the simulator is imported only then)."""
+    if backend != "sim":
+        if gait != "typical":
+            raise CommandError(f"--gait {gait}: the virtual patient's walk, only with --backend sim")
+        return
+    from ..sim.params import GAITS
+
+    if gait not in GAITS:
+        raise CommandError(f"--gait: must be one of {', '.join(GAITS)}, got {gait!r}")
+
+
 def _options(args: argparse.Namespace) -> DeviceOptions:
     from ..device.backends import BACKENDS
     from ..device.rt_loop import MAX_RATE_HZ
@@ -133,11 +148,12 @@ def _options(args: argparse.Namespace) -> DeviceOptions:
         raise CommandError(f"--record-max-mb must be > 0, got {args.record_max_mb:g}")
     if args.record_dir is not None and args.record_dir.exists() and not args.record_dir.is_dir():
         raise CommandError(f"--record-dir: {args.record_dir} is not a folder")
+    check_gait(args.gait, args.backend)
     listen = args.listen or [DEFAULT_TLS_ENDPOINT if identity else DEFAULT_ENDPOINT]
     _check_network(listen, args.connect, identity, args.insecure_network)
     return DeviceOptions(backend=args.backend, device_id=args.device_id, listen=listen, connect=args.connect,
                          rate_hz=args.rate, profile=args.profile, duration_s=args.duration, seed=args.seed,
-                         osl_config=args.osl_config, rt_priority=args.rt_priority, identity=identity,
+                         gait=args.gait, osl_config=args.osl_config, rt_priority=args.rt_priority, identity=identity,
                          insecure_network=args.insecure_network, record_dir=args.record_dir,
                          record_max_mb=args.record_max_mb, cpu=args.cpu,
                          watchdog_s=args.watchdog_ms / 1000.0)

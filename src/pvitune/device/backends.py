@@ -38,7 +38,7 @@ class BackendSpec:
 def _sim(options: DeviceOptions, body_mass_kg: float) -> Backend:
     from .sim_backend import SimBackend
 
-    return SimBackend(options.rate_hz, body_mass_kg, seed=options.seed)
+    return SimBackend(options.rate_hz, body_mass_kg, seed=options.seed, gait=options.gait)
 
 
 def _sim_safe(_options: DeviceOptions) -> None:

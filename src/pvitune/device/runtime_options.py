@@ -48,6 +48,8 @@ class DeviceOptions:
     duration_s: float | None = None
     seed: int = 0
     """Virtual patient seed (sim backend)."""
+    gait: str = "typical"
+    """The virtual patient's walk, a name in `sim.params.GAITS` (sim backend)."""
     osl_config: Path | None = None
     """YAML settings of the OSL backend (osl backend; see docs/device.md)."""
     spin_s: float = SPIN_S

@@ -21,10 +21,13 @@ class SimBackend:
     can_walk = True
     clock = None
 
-    def __init__(self, rate_hz: float, body_mass_kg: float, seed: int = 0, band: str = "Slow") -> None:
+    def __init__(self, rate_hz: float, body_mass_kg: float, seed: int = 0, band: str = "Slow",
+                 gait: str = "typical") -> None:
         from ..sim import VirtualPatient  # the simulator is only needed by this backend
+        from ..sim.params import GAITS
 
-        self.patient = VirtualPatient(rate_hz=rate_hz, seed=seed, band=band, body_mass_kg=body_mass_kg)
+        self.patient = VirtualPatient(rate_hz=rate_hz, seed=seed, band=band, body_mass_kg=body_mass_kg,
+                                      habits=GAITS[gait])
         self._request: tuple[SimRequest, threading.Event, _Outcome] | None = None
         self._lock = threading.Lock()
 

@@ -7,6 +7,8 @@ continuously:
   cos^2 back to 0 at the next heel strike (monotone for |shift| < 24 %).
 - `stance_window`: 0 at heel strike, rising as sin^2 to 1 at 78 % of stance (the reference's peak dorsiflexion)
   and back to 0 at 97 % of stance: where tibia progression over the flat foot sets the ankle's dorsiflexion.
+- `loading_response`: a raised-cosine bump over 10 % of the stride centred at 13 %, after the foot is flat: where
+  a patient who vaults or hyperextends the knee rotates the shank back.
 - `late_stance`: 0 in loading response, 1 from 40 % to the end of swing's first half: where the patient's push-off
   habit scales the forefoot load and the moment.
 """
@@ -42,6 +44,19 @@ def stance_window(s_ref: float, toe_off_pct: float) -> tuple[float, float]:
         return math.sin(_HALF_PI * x) ** 2, math.sin(math.pi * x) * _HALF_PI / width
     x, width = (s_ref - peak) / (hi - peak), hi - peak
     return math.cos(_HALF_PI * x) ** 2, -math.sin(math.pi * x) * _HALF_PI / width
+
+
+ROLLBACK_CENTRE_PCT = 13.0
+ROLLBACK_WIDTH_PCT = 10.0
+
+
+def loading_response(s: float) -> tuple[float, float]:
+    """(value, slope per %) of the loading-response bump on the patient's gait %."""
+    d = s - ROLLBACK_CENTRE_PCT
+    if abs(d) >= 0.5 * ROLLBACK_WIDTH_PCT:
+        return 0.0, 0.0
+    x = 2.0 * math.pi * d / ROLLBACK_WIDTH_PCT
+    return 0.5 * (1.0 + math.cos(x)), -math.pi * math.sin(x) / ROLLBACK_WIDTH_PCT
 
 
 def late_stance(s: float) -> float:

@@ -111,7 +111,20 @@ class Habits:
     socket_lean_deg_per_nm_kg: float = 0.0
     """Extra forward lean of the pylon in the socket per Nm/kg of plantarflexor moment (a softer socket or
     residual limb than the paper-like patient's): dorsiflexes the ankle and tilts the tibia IMU."""
+    loading_rollback_deg: float = 0.0
+    """Backward rotation of the shank in loading response, at its peak (vaulting, or a knee that hyperextends over
+    a stiff heel), with the foot flat: a second bump in the stance tibia velocity, and a loop in the phase portrait
+    when large (8-11 deg: the portraits the paper's CPC refuses; docs/phase-calibration.md)."""
     coactivation: float = WALK_TONIC
     """Tonic activation of both muscles while walking, fraction of MVC (baseline co-activation)."""
     crosstalk: float = 0.0
     """Fraction of each muscle's raw EMG that the other muscle's electrode picks up (volume conduction)."""
+
+
+GAITS: dict[str, Habits] = {
+    "typical": Habits(),
+    "stance-loop": Habits(loading_rollback_deg=10.0),
+}
+"""The virtual patient's walks a clinician can choose (`pvitune demo --gait`, `pvitune device --gait`): the paper-like
+patient, and one whose shank rotates 10 deg back in loading response, a stance loop the paper's CPC refuses and
+the moved centre calibrates (what the phase wizard does with it is the point)."""

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from functools import cache
 
 from ..reference import load_reference
-from .habits import late_stance, stance_window, toe_off_warp
+from .habits import late_stance, loading_response, stance_window, toe_off_warp
 from .params import STRIDE_S, GaitVariability, Habits
 from .tables import GaitTable
 
@@ -141,6 +141,10 @@ class WalkingPattern:
         lean = h.socket_lean_deg_per_nm_kg
         extra = h.stance_dorsiflexion_deg * bump + (lean * -torque if torque < 0.0 else 0.0)
         extra_rate = (h.stance_dorsiflexion_deg * bump_slope + (lean * -torque_slope if torque < 0.0 else 0.0)) * ds_dt
+        if h.loading_rollback_deg:  # the shank rotates back over the flat foot: the ankle plantarflexes by as much
+            roll, roll_slope = loading_response(s % 100.0)
+            extra -= h.loading_rollback_deg * roll
+            extra_rate -= h.loading_rollback_deg * roll_slope * 100.0 * (1.0 + c.warp * math.sin(x)) / period
         return WalkState(
             pct=s % 100.0,
             shank_deg=scale * vals[0] + offset - extra,
