@@ -89,12 +89,15 @@ class PhasePlots(WizardFigures[PhaseWizard]):
                  else esc(str(r.get("method", "")))),
                 ("Strides used", f"{r['strides']}" + (f" ({r['excluded_strides']} odd left out)"
                                                        if r.get("excluded_strides") else ""))]
-        fused = r.get("method") == "fused" and r.get("fused_cv_max_error_pct") is not None
-        if fused:
-            rows.append(("Expected on the device", _expected_html(r)))
-        rows.append(("Timing error on the walk" if timing else "Map alone, cross-validated" if fused
-                     else "Cross-validated error",
-                     f"<b style='color:{colour}'>{cv:.2f} %</b> mean, {r['cv_max_error_pct']:.1f} % max · {verdict}"))
+        if r.get("method") == "fused" and r.get("fused_cv_max_error_pct") is not None:
+            # the verdict is the device's estimator's; the map's own figure is context, not a second verdict
+            rows += [("Expected on the device", _expected_html(r)),
+                     ("Map alone, cross-validated", f"{cv:.2f} % mean, {r['cv_max_error_pct']:.1f} % max (the paper's "
+                                                    "estimator, map(φ) without timing)")]
+        else:
+            rows.append(("Timing error on the walk" if timing else "Cross-validated error",
+                         f"<b style='color:{colour}'>{cv:.2f} %</b> mean, {r['cv_max_error_pct']:.1f} % max · "
+                         f"{verdict}"))
         return rows + [
             ("Fit error", f"{r['mean_error_pct']:.2f} % mean, {r['max_error_pct']:.1f} % max"),
             ("Monotonicity", f"φ runs backwards at most {100 * r['reversal_fraction']:.1f} % of a turn "
