@@ -2,8 +2,8 @@
 the device" (issue 15).
 
 Why: the leave-one-stride-out figures are the paper's map(phi) alone; the device runs the fused estimator, whose
-error on the same walk can be a third of the map's or, on a small irregular portrait, close to it. Each third of
-the strides, in walking order, is estimated causally by a calibration fitted on the other two.
+max error on the same walk is often a third of the map's, yet on a small irregular portrait still above 4 %. Each
+third of the strides, in walking order, is estimated causally by a calibration fitted on the other two.
 """
 
 from __future__ import annotations

@@ -442,9 +442,9 @@ def _fused_cross_validation(strides: Strides, cpc: CpcParams | None) -> tuple[fl
     and the CPC unless `cpc` is the moved centre) fitted on the others; None if a fold cannot be calibrated.
 
     Why: the leave-one-stride-out figures are map(phi) alone, the paper's estimator. The device runs the fused one,
-    whose error depends on the walk's own stride-to-stride variation: on a small, irregular portrait it can be
-    twice the map's, elsewhere a third. A run of strides estimated causally from its first heel strike, like a walk
-    begun, is what the patient gets."""
+    whose max error is often a third of the map's, yet on a small, irregular portrait still above 4 %: the
+    clinician needs the figure of what runs. A run of strides estimated causally from its first heel strike, like
+    a walk begun, is what the patient gets."""
     n = len(strides)
     if n < 2 * CV_FOLDS:
         return None
