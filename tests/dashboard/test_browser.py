@@ -123,7 +123,7 @@ def _try_open(browser, url: str):
     return open_dashboard(browser, url, SMALL_VIEWPORT)
 
 
-def test_live_plots_update(page):
+def test_live_plots_update(page, client: DeviceClient):
     before = page.evaluate(UPLOT_LAST)
     seq0 = int(page.locator(STRIP).get_attribute("data-seq"))
     page.wait_for_timeout(1500)
@@ -133,7 +133,12 @@ def test_live_plots_update(page):
     assert seq1 > seq0 + 100  # 220 Hz telemetry reached the page
     changed = sum(a != b for a, b in zip(before, after))
     assert changed >= 3, "the live plots did not change in 1.5 s"
-    assert "Gait % estimated vs true" in page.locator("[data-testid=gait-caption]").inner_text()
+    caption = page.locator("[data-testid=gait-caption]")
+    assert "Gait % estimated vs true" in caption.inner_text()
+    # beside the live error, what the phase calibration foretold for the device's estimator (the example's)
+    expected = client.config()["config"]["phase"]["info"]["quality"]["fused_cv_max_error_pct"]
+    wait_for(lambda: f"(the calibration expected {expected:.1f} %)" in caption.inner_text(), UI_WAIT_S,
+             "the calibration's expected max beside the live error")
     snapshot(page, "dashboard_overview.png")
 
 

@@ -99,3 +99,16 @@ def test_the_profile_summary_and_the_visit_report_carry_the_figure():
     mean = q["fused_cv_mean_error_pct"]
     assert f"the fused estimator on runs of strides left out of the fit: mean {mean:.3g}" in line
     assert f"fused estimator cross-validated {q['fused_cv_mean_error_pct']:.2f} %" in _figures(q, _PHASE_QUALITY)
+
+
+def test_the_live_gait_caption_reads_the_figure_only_for_the_fused_estimator():
+    from pvitune.dashboard.panels.gait_plot import _expected_max_pct
+
+    def config(method: str, quality: dict) -> dict:
+        return {"phase": {"method": method, "info": {"quality": quality}}}
+
+    assert _expected_max_pct(config("fused", {"fused_cv_max_error_pct": 2.02})) == 2.02
+    assert _expected_max_pct(config("paper", {"fused_cv_max_error_pct": 2.02})) is None  # the paper's map runs
+    assert _expected_max_pct(config("fused", {"cv_max_error_pct": 2.9})) is None  # a calibration from before
+    assert _expected_max_pct(config("fused", {"fused_cv_max_error_pct": float("nan")})) is None
+    assert _expected_max_pct({"phase": None}) is None and _expected_max_pct(None) is None

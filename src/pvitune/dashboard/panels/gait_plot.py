@@ -7,6 +7,7 @@ the last heel strike, while the estimate (what the controller uses right now) ru
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from typing_extensions import override
@@ -64,10 +65,23 @@ def _summary(frame: Frame, has_estimate: bool) -> str:
     avg = sum(e[0] for e in recent) / len(recent) if recent else math.nan
     worst = max((e[1] for e in recent), default=math.nan)
     colour = WARNING if mx > ERROR_WARN_PCT else "inherit"
+    expected = _expected_max_pct(frame.config)
     return (f"Gait % estimated vs true · last stride error <span style='color:{colour}'>mean <b>{fmt(mean, 1)} %</b>, "
             f"max <b>{fmt(mx, 1)} %</b></span><br><span style='color:{MUTED}'>last {len(recent)} strides: mean "
-            f"{fmt(avg, 1)} %, max {fmt(worst, 1)} % · stride time {fmt(frame.strides.last_duration_s, 2, ' s')}"
-            "</span>")
+            f"{fmt(avg, 1)} %, max {fmt(worst, 1)} %"
+            + (f" (the calibration expected {fmt(expected, 1)} %)" if expected is not None else "")
+            + f" · stride time {fmt(frame.strides.last_duration_s, 2, ' s')}</span>")
+
+
+def _expected_max_pct(config: dict[str, Any] | None) -> float | None:
+    """The fused estimator's max error the phase calibration foretold on its own walk (issue 15), when the device
+    runs that estimator: beside the live figure, a walk doing much worse than its calibration shows (a moved
+    sensor, another shoe, another speed) at a glance."""
+    phase = (config or {}).get("phase")
+    if not isinstance(phase, dict) or phase.get("method") != "fused":
+        return None
+    value = ((phase.get("info") or {}).get("quality") or {}).get("fused_cv_max_error_pct")
+    return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else None
 
 
 def _caption(inner: str) -> str:
