@@ -68,7 +68,8 @@ def test_a_small_irregular_portrait_reads_worse_than_a_regular_one():
 
 def test_the_calibrate_tab_says_what_the_max_means_in_time_and_against_the_targets():
     good = _expected_html({"fused_cv_mean_error_pct": 0.62, "fused_cv_max_error_pct": 2.9, "stride_s": 1.2})
-    assert "0.62 %" in good and "≈ 35 ms at this stride" in good and "within the targets" in good
+    assert "0.62 %" in good and "≈ 35 ms at this stride" in good
+    assert "within the targets (mean ≤ 1 %, max ≤ 4 %)" in good
     poor = _expected_html({"fused_cv_mean_error_pct": 0.9, "fused_cv_max_error_pct": 4.6, "stride_s": 2.0})
     assert "≈ 92 ms" in poor and "above the 1 % mean / 4 % max targets" in poor and "push-off" in poor
 

@@ -266,7 +266,7 @@ def _expected_html(r: dict[str, Any]) -> str:
     within = mean <= TARGET_MEAN_PCT and peak <= TARGET_MAX_PCT
     colour = OK if within else WARNING
     ms = 10.0 * peak * r["stride_s"]
-    verdict = ("within the targets" if within else
+    verdict = (f"within the targets (mean ≤ {TARGET_MEAN_PCT:g} %, max ≤ {TARGET_MAX_PCT:g} %)" if within else
                f"above the {TARGET_MEAN_PCT:g} % mean / {TARGET_MAX_PCT:g} % max targets: push-off may come "
                "early or late by that much; watch the Gait % plot while walking")
     return (f"<span data-testid='phase-expected'><b style='color:{colour}'>{mean:.2f} %</b> mean, "
