@@ -9,7 +9,7 @@ Choices the paper leaves open (see docs/phase-calibration.md):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -397,9 +397,8 @@ def calibrate_phase(strides: Strides, centre: str = "paper", fallback: str | Non
         c, m, _ = _fit(others, cpc if moved else None)
         cv.append(_errors(c, m, strides.subset([j]))[0])
     cv_err = np.concatenate(cv)
-    fused = _fused_cross_validation(strides, cpc if moved else None) if centre == "monotone" else None
     quality = PhaseQuality(len(strides), float(err.mean()), float(err.max()), float(cv_err.mean()),
-                           float(cv_err.max()), reversal, excluded, *(fused or (None, None)))
+                           float(cv_err.max()), reversal, excluded)
     if quality.mean_error_pct > MAX_FIT_ERROR_PCT:
         message = (f"phase map does not fit: mean gait error {quality.mean_error_pct:.1f} % on the calibration strides "
                    f"(at most {MAX_FIT_ERROR_PCT:.0f} %); the portrait is not monotone enough to map")
@@ -407,6 +406,9 @@ def calibrate_phase(strides: Strides, centre: str = "paper", fallback: str | Non
             return _timing_fallback(strides, cpc, excluded, message)
         raise CalibrationError(f"{message}; or choose the heel-strike timing fallback" if centre == "monotone"
                                else message)
+    fused = _fused_cross_validation(strides, cpc if moved else None) if centre == "monotone" else None
+    if fused:  # after the refusal above: a walk that cannot be mapped is not cross-validated
+        quality = replace(quality, fused_cv_mean_error_pct=fused[0], fused_cv_max_error_pct=fused[1])
     expected = (f"the fused estimator cross-validated on this walk: {fused[0]:.1f} % mean, {fused[1]:.1f} % max"
                 if fused else f"leave-one-stride-out error {quality.cv_mean_error_pct:.1f} % mean, "
                               f"{quality.cv_max_error_pct:.1f} % max")
@@ -460,11 +462,11 @@ def _fused_cross_validation(strides: Strides, cpc: CpcParams | None) -> tuple[fl
         stride_s, stride_cv = _stride_timing(fitted_on)
         estimator = FusedEstimator(m, stride_s, FusionNoise(_phi_noise(c, m, fitted_on), stride_cv),
                                    *velocity_template(fitted_on))
-        t = np.concatenate(held.t)
+        t, vel = np.concatenate(held.t), np.concatenate(held.thetadot)
         strike = np.zeros(t.size, dtype=bool)
         strike[np.cumsum([0] + [x.size for x in held.t[:-1]])] = True
-        phi = phase_deg_array(np.concatenate(held.theta), np.concatenate(held.thetadot), c)
-        estimate = replay(estimator, t.tolist(), phi.tolist(), strike.tolist(), np.concatenate(held.thetadot).tolist())
+        phi = phase_deg_array(np.concatenate(held.theta), vel, c)
+        estimate = replay(estimator, t.tolist(), phi.tolist(), strike.tolist(), vel.tolist())
         errors.append(circular_error(np.array(estimate), np.concatenate(held.gait_pct())))
     err = np.concatenate(errors)
     return float(err.mean()), float(err.max())

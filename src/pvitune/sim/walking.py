@@ -117,7 +117,7 @@ class WalkingPattern:
         tau = (t - self._t0) / period
         x = _TWO_PI * tau
         s = 100.0 * (tau + c.warp * (1.0 - math.cos(x)) / _TWO_PI)
-        ds_dt = 100.0 * (1.0 + c.warp * math.sin(x)) / period
+        ds_dt = patient_rate = 100.0 * (1.0 + c.warp * math.sin(x)) / period  # patient's gait %/s
         h, table = self._habits, self._table
         s_ref, dref = toe_off_warp(s % 100.0, table.toe_off_pct, h.toe_off_shift_pct)
         ds_dt *= dref
@@ -144,7 +144,7 @@ class WalkingPattern:
         if h.loading_rollback_deg:  # the shank rotates back over the flat foot: the ankle plantarflexes by as much
             roll, roll_slope = loading_response(s % 100.0)
             extra -= h.loading_rollback_deg * roll
-            extra_rate -= h.loading_rollback_deg * roll_slope * 100.0 * (1.0 + c.warp * math.sin(x)) / period
+            extra_rate -= h.loading_rollback_deg * roll_slope * patient_rate
         return WalkState(
             pct=s % 100.0,
             shank_deg=scale * vals[0] + offset - extra,
