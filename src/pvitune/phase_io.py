@@ -135,7 +135,8 @@ def estimate(data: WalkData, phase: PhaseConfig) -> np.ndarray:
     phi = phase_deg_array(data.theta, data.thetadot, phase.cpc)
     hs = np.zeros(data.t.size, dtype=bool)
     hs[data.strikes] = True
-    return np.array(replay(est, data.t.tolist(), phi.tolist(), hs.tolist(), data.thetadot.tolist()))
+    return np.array(replay(est, data.t.tolist(), phi.tolist(), hs.tolist(), data.thetadot.tolist(),
+                           data.theta.tolist()))
 
 
 def evaluate(data: WalkData, phase: PhaseConfig) -> Evaluation:

@@ -34,7 +34,7 @@ def walk(strides: int, map_bias_pct, period: float = PERIOD):
 
 
 def run(est, t, phi, strike) -> np.ndarray:
-    return np.array([est.update(a, b, c, 0.0) for a, b, c in zip(t.tolist(), phi.tolist(), strike.tolist())])
+    return np.array([est.update(a, b, c, 0.0, 0.0) for a, b, c in zip(t.tolist(), phi.tolist(), strike.tolist())])
 
 
 def stance_shift(g):

@@ -151,8 +151,8 @@ def test_the_first_stride_at_another_cadence_where_the_map_is_weak():
     def first_stride_max(tpl) -> float:
         est = FusedEstimator(PhaseMap(knots, (360.0 - knots) / 3.6), PERIOD,
                              FusionNoise(phi_noise_deg=20.0, stride_cv=0.03), *tpl)
-        out = [est.update(a, b, c, d) for a, b, c, d in zip(t.tolist(), phi.tolist(), strike.tolist(),
-                                                               velocity.tolist())]
+        out = [est.update(a, b, c, d, 0.0) for a, b, c, d in zip(t.tolist(), phi.tolist(), strike.tolist(),
+                                                                    velocity.tolist())]
         return float(circular_error(np.array(out), g).max())
 
     without, with_template = first_stride_max(((), ())), first_stride_max(template())

@@ -42,7 +42,7 @@ AMPLITUDE_GAIN = 0.2
 """Share of the way each completed stride moves the learned amplitude a0 (1/n for the first strides)."""
 
 
-def _running_gain(n: int, gain: float) -> float:
+def running_gain(n: int, gain: float) -> float:
     """The n-th stride's share: 1/n (a plain mean) until that falls below `gain`, then `gain` (recent strides)."""
     return 1.0 / n if n * gain < 1.0 else gain
 
@@ -106,7 +106,7 @@ class VelocityPace:
         if self._at_learn is None:
             return
         self._compared += 1
-        gain = _running_gain(self._compared, LEARN_GAIN)
+        gain = running_gain(self._compared, LEARN_GAIN)
         e = self._at_learn - pace
         self._bias += gain * (e - self._bias)
         d = e - self._bias
@@ -118,7 +118,7 @@ class VelocityPace:
         if self._sxx[j] <= 0.0:
             return
         self._amplitude_strides += 1
-        gain = _running_gain(self._amplitude_strides, AMPLITUDE_GAIN)
+        gain = running_gain(self._amplitude_strides, AMPLITUDE_GAIN)
         self._a0 += gain * (self._sxy[j] / self._sxx[j] / pace - self._a0)
 
     def restart(self) -> None:

@@ -73,7 +73,7 @@ def make_estimator(phase: PhaseConfig | None) -> tuple[CpcParams, PaperEstimator
         return phase.cpc, PaperEstimator(phase.phase_map)
     noise = FusionNoise(phase.phi_noise_deg, phase.stride_cv)
     return phase.cpc, FusedEstimator(phase.phase_map, phase.stride_s, noise, phase.velocity_template_dps,
-                                      phase.velocity_spread_dps)
+                                      phase.velocity_spread_dps, phase.cpc)
 
 
 def _phase_dict(phase: PhaseConfig | None) -> dict[str, Any] | None:
@@ -198,7 +198,7 @@ class Controller:
             self.stride += 1
         phi = phase_deg(theta, vel, self._cpc) if not faults & FAULT_TIBIA else math.nan
         est = self._estimator
-        gait = est.update(s.t, phi, strike, vel) if est is not None and not faults & FAULT_TIBIA else None
+        gait = est.update(s.t, phi, strike, vel, theta) if est is not None and not faults & FAULT_TIBIA else None
 
         # Mode in effect: sensor faults fall back to passive until RECOVERY_TICKS good samples in a row.
         mode = self.mode

@@ -461,12 +461,12 @@ def _fused_cross_validation(strides: Strides, cpc: CpcParams | None) -> tuple[fl
             return None
         stride_s, stride_cv = _stride_timing(fitted_on)
         estimator = FusedEstimator(m, stride_s, FusionNoise(_phi_noise(c, m, fitted_on), stride_cv),
-                                   *velocity_template(fitted_on))
-        t, vel = np.concatenate(held.t), np.concatenate(held.thetadot)
+                                   *velocity_template(fitted_on), c)
+        t, theta, vel = np.concatenate(held.t), np.concatenate(held.theta), np.concatenate(held.thetadot)
         strike = np.zeros(t.size, dtype=bool)
         strike[np.cumsum([0] + [x.size for x in held.t[:-1]])] = True
-        phi = phase_deg_array(np.concatenate(held.theta), vel, c)
-        estimate = replay(estimator, t.tolist(), phi.tolist(), strike.tolist(), vel.tolist())
+        phi = phase_deg_array(theta, vel, c)
+        estimate = replay(estimator, t.tolist(), phi.tolist(), strike.tolist(), vel.tolist(), theta.tolist())
         errors.append(circular_error(np.array(estimate), np.concatenate(held.gait_pct())))
     err = np.concatenate(errors)
     return float(err.mean()), float(err.max())

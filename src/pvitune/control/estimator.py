@@ -17,7 +17,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from .cadence import TEMPLATE_RAMP_PCT, VelocityPace
-from .phase import PhaseMap
+from .phase import CpcParams, PhaseMap
+from .recentre import PortraitCentre
 
 CORRECTOR_TAU_S = 0.06
 """Time constant with which the estimate is pulled toward the blended target (rate-independent)."""
@@ -63,11 +64,11 @@ def circular_delta(a: float, b: float) -> float:
 
 
 def replay(estimator: PaperEstimator | FusedEstimator, t: Sequence[float], phi: Sequence[float],
-           heel_strike: Sequence[bool], velocity_dps: Sequence[float]) -> list[float]:
+           heel_strike: Sequence[bool], velocity_dps: Sequence[float], theta_deg: Sequence[float]) -> list[float]:
     """The estimator run over recorded samples one by one, exactly as the device runs it (causal): what
     `pvitune phase evaluate` and the calibration's cross-validation score."""
     update = estimator.update
-    return [update(a, b, c, d) for a, b, c, d in zip(t, phi, heel_strike, velocity_dps)]
+    return [update(a, b, c, d, e) for a, b, c, d, e in zip(t, phi, heel_strike, velocity_dps, theta_deg)]
 
 
 class PaperEstimator:
@@ -76,7 +77,7 @@ class PaperEstimator:
     def __init__(self, phase_map: PhaseMap) -> None:
         self._map = phase_map
 
-    def update(self, t: float, phi: float, heel_strike: bool, velocity_dps: float) -> float:
+    def update(self, t: float, phi: float, heel_strike: bool, velocity_dps: float, theta_deg: float) -> float:
         return self._map(phi)
 
 
@@ -188,7 +189,8 @@ class FusedEstimator:
     heel strike."""
 
     def __init__(self, phase_map: PhaseMap, stride_s: float, noise: FusionNoise = FusionNoise(),
-                 velocity_template_dps: tuple[float, ...] = (), velocity_spread_dps: tuple[float, ...] = ()) -> None:
+                 velocity_template_dps: tuple[float, ...] = (), velocity_spread_dps: tuple[float, ...] = (),
+                 cpc: CpcParams | None = None) -> None:
         self._map = phase_map
         self._period = stride_s
         self._period_var = (DAY_PACE_SD * stride_s) ** 2
@@ -207,25 +209,32 @@ class FusedEstimator:
         self._rate_sum = 0.0
         self._cadence = VelocityPace(velocity_template_dps, velocity_spread_dps) if velocity_template_dps else None
         """This stride's pace from the tibia velocity's time scale (a calibration without a template: none)."""
+        self._centre = PortraitCentre(cpc) if cpc is not None else None
+        """phi about a centre that follows the stride-to-stride shift of the tibia angle (the CPC phi came from)."""
         self._t_hs: float | None = None
         self._t_prev: float | None = None
         self._s: float | None = None
 
-    def update(self, t: float, phi: float, heel_strike: bool, velocity_dps: float) -> float:
-        """Gait % at `t` from phi, the heel strike flag and the (filtered) tibia velocity phi was computed from."""
-        s_raw, slope = self._map.with_slope(phi)
+    def update(self, t: float, phi: float, heel_strike: bool, velocity_dps: float, theta_deg: float) -> float:
+        """Gait % at `t` from phi, the heel strike flag, and the (filtered) tibia velocity and the tibia angle phi
+        was computed from."""
         first_strike = heel_strike and self._t_hs is None
         if heel_strike:
             self._on_heel_strike(t)
         dt = 0.0 if self._t_prev is None else t - self._t_prev
         self._t_prev = t
+        progress = 0.0 if self._t_hs is None else 100.0 * (t - self._t_hs) / self._period
+        centre = self._centre
+        if centre is not None and self._t_hs is not None:
+            centre.observe(progress, theta_deg)
+            phi = centre.phi(phi, progress, theta_deg, velocity_dps)
+        s_raw, slope = self._map.with_slope(phi)
         correction = self._correction
         s_map = (s_raw + correction.offset(phi)) % 100.0
         target = s_map
         pace = 1.0
         if self._t_hs is not None:
             tau = t - self._t_hs
-            progress = 100.0 * tau / self._period
             if progress < 110.0:
                 d_map = circular_delta(s_map, progress)
                 correction.observe(phi, tau, circular_delta(s_raw, progress))
@@ -283,7 +292,10 @@ class FusedEstimator:
     def _on_heel_strike(self, t: float) -> None:
         if self._t_hs is not None:
             period = t - self._t_hs
-            if 0.5 * self._period < period < 1.6 * self._period:
+            regular = 0.5 * self._period < period < 1.6 * self._period
+            if self._centre is not None:
+                self._centre.end_stride(regular)
+            if regular:
                 self._correction.learn(period, self._period)
                 if self._cadence is not None:
                     self._cadence.learn(self._period / period)
