@@ -7,7 +7,8 @@ are blended by inverse variance (the map's error ~ slope x phi noise, timing's ~
 predictor-corrector keeps the output monotone within a stride and continuous across heel strike (the estimate
 wraps forward from ~100 to 0; it never runs backwards). Timing's pace within a stride comes from the map and, where
 the calibration carries the tibia velocity's template, from the velocity's time scale (`cadence.py`): the one cue
-that another shoe or a re-donned sensor does not move.
+that another shoe or a re-donned sensor does not move. phi itself is taken about a centre that follows the
+stride-to-stride shift of the tibia angle (`recentre.py`), which moves a small portrait's phi most.
 """
 
 from __future__ import annotations
