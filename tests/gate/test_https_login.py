@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 import viser
-from websockets.exceptions import ConnectionClosedError, InvalidStatus
+from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from pvitune.dashboard.server import Gate, secure_viser_server
@@ -54,10 +54,8 @@ def _get(url: str, ca: Path, cookie: str | None = None) -> tuple[int, dict[str, 
         return exc.code, dict(exc.headers)
 
 
-def _websocket(port: int, ca: Path, cookie: str | None, attempts: int = 2) -> str:
-    """'open' or the HTTP status the server refused with. An opening that got no HTTP answer at all (the connection
-    closed or timed out mid-handshake: seen twice in CI under load, never reproduced alone) is tried once more, as
-    the browser's viser client reconnects; a refusal is never retried."""
+def _websocket(port: int, ca: Path, cookie: str | None) -> str:
+    """'open' or the HTTP status the server refused with (an opening that gets no HTTP answer at all raises)."""
     try:
         with connect(f"wss://127.0.0.1:{port}", ssl=_trusting(ca), origin=f"https://127.0.0.1:{port}",
                      additional_headers={"Cookie": cookie} if cookie else None, open_timeout=OPEN_TIMEOUT_S,
@@ -65,10 +63,6 @@ def _websocket(port: int, ca: Path, cookie: str | None, attempts: int = 2) -> st
             return "open"
     except InvalidStatus as exc:
         return f"HTTP {exc.response.status_code}"
-    except (ConnectionClosedError, TimeoutError):
-        if attempts <= 1:
-            raise
-        return _websocket(port, ca, cookie, attempts - 1)
 
 
 def test_without_the_login_link_everything_is_refused(gated) -> None:  # type: ignore[no-untyped-def]
@@ -78,6 +72,16 @@ def test_without_the_login_link_everything_is_refused(gated) -> None:  # type: i
     assert _get(f"https://127.0.0.1:{port}/?login=guess", ca)[0] == 403
     assert _websocket(port, ca, None) == "HTTP 403"
     assert _websocket(port, ca, "pvitune_session=forged") == "HTTP 403"
+
+
+def test_every_websocket_opening_gets_an_answer(gated) -> None:  # type: ignore[no-untyped-def]
+    """With TLS 1.3 session tickets about one opening in 200 stalled: the server never read the upgrade request
+    that followed the handshake and closed at its 10 s open timeout (a dashboard hanging before it connects).
+    300 openings, each answered: with the tickets back this fails about three times in four."""
+    server, _, ca = gated
+    port = server.get_port()
+    answers = [_websocket(port, ca, "pvitune_session=forged") for _ in range(300)]
+    assert answers == ["HTTP 403"] * 300
 
 
 def test_the_login_link_works_once_and_its_cookie_opens_page_and_websocket(gated) -> None:  # type: ignore[no-untyped-def]

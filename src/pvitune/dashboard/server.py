@@ -62,6 +62,10 @@ class Gate:
     def ssl_context(self) -> ssl.SSLContext:
         context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
         context.minimum_version = ssl.TLSVersion.TLSv1_2
+        # No TLS 1.3 session tickets: with them, about one websocket opening in 200 stalled (the server never read
+        # the upgrade request that followed the handshake, and closed the connection at its 10 s open timeout:
+        # a dashboard that hangs before it connects); none in 1600 without. Resumption is all they would buy.
+        context.num_tickets = 0
         context.load_cert_chain(str(self.certificate), str(self.key))
         return context
 
