@@ -105,7 +105,6 @@ class PhasePlots(WizardFigures[PhaseWizard]):
             ("CPC", f"x0 {r['x0_deg']:.2f}°, y0 {r['y0_dps']:.1f} °/s, k {r['k_s']:.4f} s"),
             ("Stride", f"{r['stride_s']:.2f} s")]
 
-
     def _show(self, raw: bool, fitted: bool) -> None:
         """Figures appear once they have something to show (an empty chart reads as a broken one)."""
         for handle in (self._raw_caption, self.raw.handle):
