@@ -1,7 +1,7 @@
 # pvitune patient profile. Written by pvitune; check hand edits with `pvitune profile validate FILE`.
 # Units: stiffness Nm/deg/kg, damping Nm s/deg/kg, angles deg, gait % (0 = heel strike). See docs/profiles.md.
 schema: pvitune/profile/v1
-revision: 6
+revision: 7
 user:
   id: example
   display_name: Example Patient (synthetic)
@@ -48,8 +48,8 @@ phase:
       cv_max_error_pct: 2.8875
       reversal_fraction: 0.0072
       excluded_strides: 0
-      fused_cv_mean_error_pct: 0.4415
-      fused_cv_max_error_pct: 2.0195
+      fused_cv_mean_error_pct: 0.4389
+      fused_cv_max_error_pct: 2.0193
     centre: paper
     outcome: 'calibrated with the paper''s CPC on 15 strides (phi runs backwards at most 1 % of a turn); the fused
       estimator cross-validated on this walk: 0.4 % mean, 2.0 % max'

@@ -138,9 +138,9 @@ def test_day_to_day_targets(scenario, index):
 
 
 KNOWN_GAPS = {
-    ("stance_loop_large", 1): "4.3 % max (mean 0.64 %) at 89 % of the second stride, where phi swings near the "
+    ("stance_loop_large", 1): "4.3 % max (mean 0.62 %) at 89 % of the second stride, where phi swings near the "
                               "moved centre (the map's spread there is learned from that stride on)",
-    ("small_irregular", 0): "5.3 % max, mean 1.04 %, at 47 % of a stride 7 % longer than the recent ones: the "
+    ("small_irregular", 0): "5.5 % max, mean 1.09 %, at 45 % of a stride 7 % longer than the recent ones: the "
                             "map's own error is 4-5 % (sd) in stance and the stride's velocity tells its pace to "
                             "about 5 %",
 }

@@ -60,6 +60,30 @@ def test_the_walks_centre_is_a_running_mean_so_a_days_offset_is_not_a_shift():
     assert centre.phi(phi, 10.0, theta, velocity) == phi
 
 
+def late_toe_off_shape(q: float) -> float:
+    """A shank angle over one stride (q = 0..1): most forward at heel strike, most backward at 76 % (a late toe-off,
+    as in a slow walker's long stance)."""
+    if q < 0.76:
+        return 15.0 * math.cos(math.pi * q / 0.76)
+    return 15.0 * math.cos(math.pi * (1.0 - q) / 0.24)
+
+
+def test_a_longer_or_shorter_stride_of_the_same_shape_is_not_a_shift():
+    """Strides 8 % longer and shorter than expected, same shape, same place: the centre must not move. In a long
+    stride the toe-off comes at 82 % of the expected period; the first window (to 80 %) cut it and shifted phi."""
+    centre = PortraitCentre(CPC)
+    theta, velocity = 4.0, 30.0
+    phi = phase_deg(theta, velocity, CPC)
+    moved = []
+    for stretch in (1.0, 1.0, 0.92, 1.08, 1.0, 1.08, 0.92, 1.0):
+        ticks = round(200 * stretch)
+        for j in range(ticks):
+            centre.observe(0.5 * j, 2.0 + late_toe_off_shape(j / ticks))
+        centre.end_stride(True)
+        moved.append(abs(centre.phi(phi, 0.0, theta, velocity) - phi))
+    assert max(moved) < 0.05  # degrees of phi
+
+
 def fused_errors(scenario: str, index: int, recentre: bool) -> np.ndarray:
     _, cal, ev = case_frames(scenario, index)
     phase = calibrate_phase(strides_of(cal), centre="monotone").to_phase_config("fused")

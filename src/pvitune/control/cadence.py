@@ -23,8 +23,10 @@ PACE_GRID = tuple(0.8 + PACE_STEP * i for i in range(10))
 TEMPLATE_PACE_SD = 0.07
 """Spread (share) of the velocity's pace estimate once a good part of the stride is seen: measured on the irregular
 gait generator (tests/heldout/irregular.py), 4-6 % rms at 30-55 % of the stride, with outliers of 10-15 %."""
-SPREAD_FLOOR_DPS = 10.0
-"""Least stride-to-stride spread assumed at any point of the template (sensor noise, the velocity filter's lag)."""
+SPREAD_FLOOR_DPS = 2.5
+"""Least stride-to-stride spread assumed at any point of the template: about the filtered gyro's own noise (a 70 ms
+average of a gyro with 5-15 deg/s of noise). A small portrait's spread is 1.5-6 deg/s, so a floor near it keeps the
+weights from trusting a point beyond the sensor, and one far above it (10) would make them all equal."""
 TEMPLATE_RAMP_PCT = 45.0
 """The estimate's weight grows as (progress / this)^2 up to full: early in stance only a few samples shape it."""
 LEARN_AT = 0.5

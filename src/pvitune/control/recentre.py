@@ -19,8 +19,9 @@ import math
 from .cadence import running_gain
 from .phase import CpcParams, phase_deg
 
-LOW_WINDOW_PCT = (40.0, 80.0)
-"""Progress (% of the expected period) within which the stride's most backward angle is sought (toe-off, ~60 %)."""
+LOW_WINDOW_PCT = (40.0, 90.0)
+"""Progress (% of the expected period) within which the stride's most backward angle is sought (toe-off, 60-75 %;
+to 90 % so that a late toe-off in a stride 8-10 % longer than expected stays inside)."""
 HIGH_FROM_PCT = 70.0
 """Progress from which the stride's most forward angle is sought (late swing, until the heel strike)."""
 CENTRE_GAIN = 0.2
