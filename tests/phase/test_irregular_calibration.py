@@ -124,6 +124,17 @@ def test_fused_meets_the_targets_where_it_calibrates(scenario, index):
     assert result.mean_abs_error_pct <= 1.0 and result.max_abs_error_pct <= 4.0, (scenario, result.to_dict())
 
 
+@pytest.mark.parametrize("index", [7, 10])
+def test_a_change_of_pace_within_the_walk_is_followed_from_its_first_stride(index):
+    """The first stride of a change of pace is beyond 3 sd of the mean period but does not move the period yet; the
+    next stride's pace prior is widened by that departure, so the velocity and the map carry it (2.3 % max on both
+    walks; 3.95 and 3.15 % when the period's own spread set the prior)."""
+    _, cal, ev = case_frames("walk_speed_change", index)
+    c = calibrate_phase(strides_of(cal), centre="monotone")
+    result = evaluate(walk_data(ev), c.to_phase_config("fused"))
+    assert result.max_abs_error_pct <= 3.0, result.to_dict()
+
+
 @pytest.mark.parametrize("scenario, index", [("day_shoe", 0), ("day_shoe", 1), ("day_shoe", 2), ("day_mounting", 0),
                                              ("day_mounting", 1), ("day_mounting", 2), ("day_mounting", 3),
                                              ("day_speed", 2)])

@@ -200,7 +200,8 @@ class FusedEstimator:
         self._verified = False
         """A stride has been completed on this walk (its period measured, the map's bias observed once)."""
         self._surprise = 0.0
-        """The last stride's departure from the mean period (s) if it was beyond PERIOD_CHANGE_SIGMAS, else 0."""
+        """The last stride's departure from the mean period (s) if it was beyond PERIOD_CHANGE_SIGMAS, else 0: it
+        widens the next stride's pace prior by as much."""
         self._phi_var = noise.phi_noise_deg ** 2
         self._cv = noise.stride_cv
         self._timing_only = noise.phi_noise_deg >= TIMING_ONLY_PHI_NOISE_DEG
@@ -319,5 +320,8 @@ class FusedEstimator:
         if self._cadence is not None:
             self._cadence.restart()
         var = self._cv * self._cv + self._period_var / (self._period * self._period)
+        # after a stride far from the mean period (a stumble, or the first of a change of pace) this one's pace is
+        # as uncertain as that departure: the velocity and the map, not the period, say which it was
+        var += (self._surprise / self._period) ** 2
         self._rate_info = 1.0 / var
         self._rate_sum = self._rate_info
